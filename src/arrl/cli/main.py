@@ -1,0 +1,45 @@
+"""The ``arrl`` command: one subcommand per capability, each mapping onto a config."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from arrl.cli import robot
+from arrl.cli.common import USAGE_ERROR, CliError, Parser
+
+COMMAND_MODULES = (robot,)
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="arrl", description="Multi-modal legged locomotion with Automated Residual RL.")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    for module in COMMAND_MODULES:
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return USAGE_ERROR
+        return int(args.func(args) or 0)
+    except (CliError, ValueError) as error:
+        # ValueError: a config rejected its values; both are the user's input, not a bug
+        if os.environ.get("ARRL_DEBUG"):
+            raise
+        print(f"arrl: error: {error}", file=sys.stderr)
+        return USAGE_ERROR
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("arrl: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""Hold a stance under the joint PD alone: the first check that model and actuation are sane."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from arrl.robot.params import JOINT_NAMES
+from arrl.robot.poses import biped_stance, quadruped_stance
+from arrl.sim.simulator import Simulator
+
+STANCES = {"quadruped": quadruped_stance, "biped": biped_stance}
+
+
+@dataclass(frozen=True)
+class StandConfig:
+    """Options of ``arrl stand``."""
+
+    mode: str = "quadruped"  # "quadruped" or "biped"
+    seconds: float = 10.0  # simulated time to hold the stance
+    seed: int = 0  # seeds the initial joint perturbation
+    perturbation: float = 0.05  # rad, uniform +- on every initial joint angle (targets stay nominal)
+    drop: float = 0.005  # m, start this far above the floor so the robot settles onto it
+
+    def __post_init__(self):
+        if self.mode not in STANCES:
+            raise ValueError(f"unknown mode {self.mode!r}; choose from {', '.join(STANCES)}")
+        if not self.seconds > 0:
+            raise ValueError(f"seconds must be positive, got {self.seconds}")
+        if self.perturbation < 0:
+            raise ValueError(f"perturbation must be >= 0, got {self.perturbation}")
+
+
+def run_stand(config: StandConfig = StandConfig(), sim: Simulator | None = None) -> dict:
+    """Settle into the stance from a perturbed start and hold it; report how well it held."""
+    sim = sim or Simulator()
+    pose = STANCES[config.mode](params=sim.params)
+    rng = np.random.default_rng(config.seed)
+    q0 = pose.q + rng.uniform(-config.perturbation, config.perturbation, pose.q.shape)
+    sim.reset(q0, pose.base_pos + [0.0, 0.0, config.drop], pose.base_quat)
+    sim.command(pose.q)
+    n_ticks = sim.ticks(config.seconds)
+    chunk = sim.ticks(0.02)
+    max_roll = max_pitch_error = 0.0
+    fell = False
+    for _ in range(0, n_ticks, chunk):
+        sim.step(chunk, track_torque=True)
+        state = sim.state()
+        if sim.time > 0.5:  # after the initial settle
+            max_roll = max(max_roll, abs(state.roll))
+            max_pitch_error = max(max_pitch_error, abs(state.pitch - pose.pitch))
+        fell |= state.fallen or not state.finite
+    state = sim.state()
+    return {
+        "config": asdict(config),
+        "height": state.height,
+        "target_height": float(pose.base_pos[2]),
+        "roll": state.roll,
+        "pitch": state.pitch,
+        "target_pitch": pose.pitch,
+        "max_abs_roll": max_roll,
+        "max_abs_pitch_error": max_pitch_error,
+        "fell": bool(fell),
+        "feet_in_contact": state.foot_contact.tolist(),
+        "sticks_in_contact": state.stick_contact.tolist(),
+        "max_abs_tau": dict(zip(JOINT_NAMES, sim.max_abs_tau.tolist())),
+        "torque_limits": dict(zip(JOINT_NAMES, sim.torque_limits.tolist())),
+        "torque_within_limits": bool(np.all(sim.max_abs_tau <= sim.torque_limits + 1e-9)),
+    }

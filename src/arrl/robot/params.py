@@ -1,0 +1,160 @@
+"""The one typed parameter set of the robot (SPEC section 2).
+
+Every number of the MuJoCo model comes from here; the MJCF is generated from it
+(:mod:`arrl.robot.model`) and a perturbed robot is a :func:`dataclasses.replace` of it.
+Values are MIT Cheetah-Software ``MiniCheetah.h`` unless a comment says otherwise.
+Lengths in m, masses in kg, inertias in kg m^2 about the link's CoM, angles in rad.
+Link values are given for the LEFT side; the right side is mirrored in y (``mirror_y``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LEG_NAMES = ("FR", "FL", "RR", "RL")  # MIT order: front-right, front-left, rear-right, rear-left
+JOINT_KINDS = ("abad", "hip", "knee")
+JOINT_NAMES = tuple(f"{leg}_{kind}" for leg in LEG_NAMES for kind in JOINT_KINDS)
+HIND_LEGS = ("RR", "RL")
+
+
+def leg_side(leg: str) -> float:
+    """+1 for a left leg, -1 for a right leg (the y sign of its offsets)."""
+    return 1.0 if leg.endswith("L") else -1.0
+
+
+def leg_front(leg: str) -> float:
+    """+1 for a front leg, -1 for a hind leg (the x sign of its abad joint)."""
+    return 1.0 if leg.startswith("F") else -1.0
+
+
+@dataclass(frozen=True)
+class RigidPart:
+    """Mass, CoM and full inertia (about the CoM, in the part's parent frame) of one rigid part."""
+
+    mass: float
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),) * 3
+
+    def mirror_y(self) -> "RigidPart":
+        """The same part on the other side: y of the CoM and the xy, yz products flip sign."""
+        flip = np.diag([1.0, -1.0, 1.0])
+        inertia = flip @ np.asarray(self.inertia) @ flip
+        com = (self.com[0], -self.com[1], self.com[2])
+        return RigidPart(self.mass, com, tuple(map(tuple, inertia)))
+
+
+def _e6(rows) -> tuple[tuple[float, float, float], ...]:
+    return tuple(tuple(v * 1e-6 for v in row) for row in rows)
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """One joint's drive: a geared brushless motor behind the robot's torque clamp."""
+
+    gear_ratio: float
+    torque_limit: float  # N m at the joint; the robot's leg controller clamps here
+    rotor_mass: float = 0.055  # MiniCheetah.h rotor mass
+    rotor_inertia_spin: float = 63e-6  # rotor inertia about its spin axis (MiniCheetah.h)
+    rotor_inertia_transverse: float = 33e-6  # about the other two axes (MiniCheetah.h)
+    kt: float = 0.05  # motor torque constant, N m / A (Cheetah-Software actuator model)
+    resistance: float = 0.173  # winding resistance, ohm (Cheetah-Software actuator model)
+    battery_voltage: float = 24.0  # V; bounds the motor voltage, hence the torque-speed curve
+
+    @property
+    def armature(self) -> float:
+        """Reflected rotor inertia at the joint, gear^2 * I_rotor (SPEC section 2)."""
+        return self.gear_ratio**2 * self.rotor_inertia_spin
+
+    @property
+    def back_emf_damping(self) -> float:
+        """d(tau)/d(qd) of the voltage-limited torque, gear^2 kt^2 / R, N m s / rad."""
+        return self.gear_ratio**2 * self.kt**2 / self.resistance
+
+    @property
+    def stall_torque(self) -> float:
+        """Joint torque at full battery voltage and zero speed, gear kt V / R, N m."""
+        return self.gear_ratio * self.kt * self.battery_voltage / self.resistance
+
+    def torque_bounds(self, qd):
+        """Lower/upper joint torque reachable at joint speed ``qd``: torque clamp and 24 V curve."""
+        lo = np.maximum(-self.torque_limit, -self.stall_torque - self.back_emf_damping * qd)
+        hi = np.minimum(self.torque_limit, self.stall_torque - self.back_emf_damping * qd)
+        return lo, hi
+
+
+@dataclass(frozen=True)
+class StickParams:
+    """The supporting stick on each hind shank (SPEC section 2 and 9).
+
+    A rigid bar fixed ``offset_below_knee`` down the shank, perpendicular to it and
+    projecting forward in the leg's sagittal plane from the shank axis (one-sided).
+    """
+
+    length: float = 0.152  # along the forward normal of the shank, from the shank axis
+    width: float = 0.02  # lateral (y)
+    thickness: float = 0.01  # along the shank
+    offset_below_knee: float = 0.1075  # SPEC 9: gives the original's gamma = 0.9721 rad
+    mass: float = 0.03  # not published; a 3D-printed bar of this size, our estimate
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Everything that defines the quadruped with its sticks. Left-side link values."""
+
+    name: str = "mini_cheetah"
+    body: RigidPart = RigidPart(3.3, (0.0, 0.0, 0.0), ((0.011253, 0, 0), (0, 0.036203, 0), (0, 0, 0.042673)))
+    body_size: tuple[float, float, float] = (0.38, 0.098, 0.10)  # full box extents x, y, z
+    abad_location: tuple[float, float, float] = (0.19, 0.049, 0.0)  # front-left abad joint in the body
+    abad_link: RigidPart = RigidPart(0.54, (0.0, 0.036, 0.0), _e6(((381, 58, 0.45), (58, 560, 0.95), (0.45, 0.95, 444))))
+    hip_offset: float = 0.062  # hip joint at (0, +-0.062, 0) from the abad joint
+    thigh: RigidPart = RigidPart(0.634, (0.0, 0.016, -0.02), _e6(((1983, 245, 13), (245, 2103, 1.5), (13, 1.5, 408))))
+    thigh_length: float = 0.209  # hip to knee, along -z of the thigh
+    shank: RigidPart = RigidPart(0.064, (0.0, 0.0, -0.061), _e6(((245, 0, 0), (0, 248, 0), (0, 0, 6))))
+    shank_length: float = 0.195  # knee to foot centre, along -z of the shank
+    foot_y_offset: float = 0.004  # foot centre at (0, +-0.004, -0.195) from the knee
+    foot_radius: float = 0.0175  # SPEC: 0.015-0.0175
+    foot_mass: float = 0.01  # "small mass"; our estimate of the rubber foot
+    knee_radius: float = 0.02  # collision sphere at the knee: its floor contact is a fall
+    abad_motor: MotorParams = MotorParams(gear_ratio=6.0, torque_limit=18.0)
+    hip_motor: MotorParams = MotorParams(gear_ratio=6.0, torque_limit=18.0)
+    knee_motor: MotorParams = MotorParams(gear_ratio=9.33, torque_limit=26.0)
+    # hard joint limits (SPEC section 2)
+    abad_range: tuple[float, float] = (-1.6, 1.6)
+    hip_range: tuple[float, float] = (-2.6, 2.6)
+    knee_range: tuple[float, float] = (-2.6, 2.6)
+    joint_damping: float = 0.0  # passive viscous damping, N m s/rad (a sim-to-real axis)
+    joint_friction: float = 0.0  # dry friction loss, N m (a sim-to-real axis)
+    stick: StickParams = StickParams()
+    sticks_on: tuple[str, ...] = HIND_LEGS
+    ground_friction: float = 1.0  # SPEC 9: walking fails at 0.5-0.6, fine at 0.8-1.0
+
+    def motor(self, kind: str) -> MotorParams:
+        return {"abad": self.abad_motor, "hip": self.hip_motor, "knee": self.knee_motor}[kind]
+
+    def joint_range(self, kind: str) -> tuple[float, float]:
+        return {"abad": self.abad_range, "hip": self.hip_range, "knee": self.knee_range}[kind]
+
+    @property
+    def motors(self) -> tuple[MotorParams, ...]:
+        """One motor per joint in :data:`JOINT_NAMES` order."""
+        return tuple(self.motor(k) for _ in LEG_NAMES for k in JOINT_KINDS)
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        return np.array([m.torque_limit for m in self.motors])
+
+    @property
+    def joint_ranges(self) -> np.ndarray:
+        """(12, 2) hard limits in :data:`JOINT_NAMES` order."""
+        return np.array([self.joint_range(k) for _ in LEG_NAMES for k in JOINT_KINDS])
+
+    def mass_sum(self) -> float:
+        """Sum of every part's mass: the number the compiled model must reproduce."""
+        per_leg = self.abad_link.mass + self.thigh.mass + self.shank.mass + self.foot_mass
+        rotors = sum(m.rotor_mass for m in self.motors)
+        return self.body.mass + 4 * per_leg + rotors + len(self.sticks_on) * self.stick.mass
+
+
+MINI_CHEETAH = RobotParams()

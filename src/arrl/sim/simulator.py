@@ -1,0 +1,225 @@
+"""The simulator layer: MuJoCo stepping under the robot's leg-controller law, and state read-out.
+
+Every controller of the project talks to the robot through :meth:`Simulator.command`,
+the real robot's leg-controller interface ``(q_des, qd_des, kp, kd, tau_ff)`` per joint.
+The law ``tau = kp (q_des - q) + kd (qd_des - qd) + tau_ff`` with the torque clamp and the
+24 V torque-speed curve is evaluated by MuJoCo's actuators at every physics tick (see
+:mod:`arrl.robot.model`), so stepping many ticks is one C call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from arrl.robot.model import ModelOptions, build_model
+from arrl.robot.params import HIND_LEGS, JOINT_NAMES, LEG_NAMES, MINI_CHEETAH, RobotParams
+from arrl.robot.attitude import rpy_scalar
+
+N_JOINTS = len(JOINT_NAMES)
+FALL_GEOM_KINDS = ("abad", "thigh", "knee")  # with the body: their floor contact is a fall
+# MuJoCo checks qpos/qvel/qacc after every step and, on NaN or blow-up, warns and resets
+# the state: these three counters are how a divergence stays visible.
+_BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+assert _BAD_WARNINGS.stop - _BAD_WARNINGS.start == 3
+
+
+@dataclass
+class RobotState:
+    """What the controllers read, at one instant. World frame unless named otherwise."""
+
+    time: float
+    base_pos: np.ndarray  # torso centre (3,)
+    base_quat: np.ndarray  # (w, x, y, z)
+    base_rot: np.ndarray  # (3, 3) body-to-world
+    rpy: np.ndarray  # (roll, pitch, yaw), Y-Z-X, pitch nose-up positive (arrl.robot.attitude)
+    base_vel: np.ndarray  # linear velocity of the torso centre (3,)
+    omega_world: np.ndarray  # angular velocity (3,)
+    omega_body: np.ndarray  # angular velocity in the body frame (3,)
+    q: np.ndarray  # joint angles (12,), JOINT_NAMES order
+    qd: np.ndarray  # joint speeds (12,)
+    tau: np.ndarray  # joint torques applied in the last tick (12,)
+    foot_pos: np.ndarray  # foot centres (4, 3), LEG_NAMES order
+    foot_contact: np.ndarray  # (4,) bool
+    stick_contact: np.ndarray  # (2,) bool, hind legs RR, RL
+    fallen: bool  # body, abad, thigh or knee on the floor
+    finite: bool  # physics stayed finite (no NaN, no MuJoCo divergence reset)
+
+    @property
+    def height(self) -> float:
+        return float(self.base_pos[2])
+
+    @property
+    def roll(self) -> float:
+        return float(self.rpy[0])
+
+    @property
+    def pitch(self) -> float:
+        return float(self.rpy[1])
+
+    @property
+    def yaw(self) -> float:
+        return float(self.rpy[2])
+
+
+@dataclass
+class _Gains:
+    kp: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+    kd: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+
+
+class Simulator:
+    """One robot on a flat floor. Owns its ``MjModel`` (gains live in it) and ``MjData``.
+
+    Args:
+        params: the robot's parameter set (a perturbed copy gives a perturbed robot).
+        options: timestep, integrator and the default position-mode gains.
+    """
+
+    def __init__(self, params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions()):
+        if options.timestep <= 0 or options.timestep > 0.002:
+            raise ValueError(f"timestep must be in (0, 0.002] s, got {options.timestep}")
+        self.params = params
+        self.options = options
+        self.model = build_model(params, options)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._trunk = m.body("trunk").id
+        self._floor = m.geom("floor").id
+        self._foot_geoms = np.array([m.geom(f"{leg}_foot").id for leg in LEG_NAMES])
+        self._stick_geoms = np.array([m.geom(f"{leg}_stick").id for leg in HIND_LEGS])
+        self._foot_sites = np.array([m.site(f"{leg}_foot").id for leg in LEG_NAMES])
+        fall = [m.geom("body").id] + [m.geom(f"{leg}_{k}").id for leg in LEG_NAMES for k in FALL_GEOM_KINDS]
+        self._fall_geoms = np.array(fall)
+        self._emf = np.array([motor.back_emf_damping for motor in params.motors])
+        self.torque_limits = params.torque_limits
+        self._gains = _Gains()
+        self.set_gains(options.default_kp, options.default_kd)
+        self._warnings_seen = 0
+        self.max_abs_tau = np.zeros(N_JOINTS)
+
+    # --- timing -------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def ticks(self, seconds: float) -> int:
+        """Number of physics ticks in ``seconds``."""
+        return int(round(seconds / self.dt))
+
+    # --- state setting ------------------------------------------------------------
+    def reset(self, q, base_pos=(0.0, 0.0, 0.3), base_quat=(1.0, 0.0, 0.0, 0.0), qd=None, base_vel=None):
+        """Put the robot in a configuration, at rest unless velocities are given; hold ``q``."""
+        mujoco.mj_resetData(self.model, self.data)
+        d = self.data
+        d.qpos[:3] = base_pos
+        d.qpos[3:7] = np.asarray(base_quat, float) / np.linalg.norm(base_quat)
+        d.qpos[7:] = q
+        if qd is not None:
+            d.qvel[6:] = qd
+        if base_vel is not None:
+            d.qvel[:6] = base_vel
+        self._warnings_seen = self._warning_count()
+        self.max_abs_tau[:] = 0.0
+        self.command(q)
+        mujoco.mj_forward(self.model, d)
+
+    # --- the leg-controller interface ----------------------------------------------
+    def set_gains(self, kp, kd) -> None:
+        """Per-joint (or scalar) PD gains, N m/rad and N m s/rad; held until changed."""
+        kp = np.broadcast_to(np.asarray(kp, float), (N_JOINTS,))
+        kd = np.broadcast_to(np.asarray(kd, float), (N_JOINTS,))
+        if np.any(kp < 0) or np.any(kd < 0):
+            raise ValueError("PD gains must be non-negative")
+        self._gains.kp[:] = kp
+        self._gains.kd[:] = kd
+        self.model.actuator_biasprm[:N_JOINTS, 1] = -kp
+        self.model.actuator_biasprm[:N_JOINTS, 2] = self._emf - kd
+
+    def command(self, q_des, qd_des=0.0, tau_ff=0.0, kp=None, kd=None) -> None:
+        """Leg-controller command, held over the following ticks until the next one."""
+        if kp is not None or kd is not None:
+            self.set_gains(self._gains.kp if kp is None else kp, self._gains.kd if kd is None else kd)
+        self.data.ctrl[:N_JOINTS] = self._gains.kp * q_des + self._gains.kd * qd_des + tau_ff
+
+    def position_targets_to_ctrl(self, q_des, qd_des=0.0, tau_ff=0.0) -> np.ndarray:
+        """The ctrl rows for a sequence of targets (..., 12) under the current gains."""
+        return self._gains.kp * np.asarray(q_des) + self._gains.kd * np.asarray(qd_des) + tau_ff
+
+    # --- stepping ---------------------------------------------------------------------
+    def step(self, n: int = 1, track_torque: bool = False) -> None:
+        """Advance ``n`` physics ticks under the held command.
+
+        ``track_torque`` records the largest |tau| per joint tick by tick (slower).
+        """
+        if not track_torque:
+            mujoco.mj_step(self.model, self.data, nstep=n)
+            return
+        for _ in range(n):
+            mujoco.mj_step(self.model, self.data)
+            np.maximum(self.max_abs_tau, np.abs(self.data.qfrc_actuator[6:]), out=self.max_abs_tau)
+
+    def step_ctrl_sequence(self, ctrl_rows: np.ndarray) -> None:
+        """One tick per row of precomputed ctrl (from :meth:`position_targets_to_ctrl`)."""
+        m, d = self.model, self.data
+        for row in ctrl_rows:
+            d.ctrl[:N_JOINTS] = row
+            mujoco.mj_step(m, d)
+
+    # --- read-out ---------------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[7:].copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.data.qvel[6:].copy()
+
+    def _warning_count(self) -> int:
+        return int(self.data.warning.number[_BAD_WARNINGS].sum())
+
+    def diverged(self) -> bool:
+        """True once physics went non-finite since the last reset (MuJoCo resets silently)."""
+        return self._warning_count() > self._warnings_seen
+
+    def floor_contacts(self) -> np.ndarray:
+        """Bool per geom: touching the floor now."""
+        d = self.data
+        touching = np.zeros(self.model.ngeom, bool)
+        if d.ncon:
+            pairs = d.contact.geom
+            touching[pairs[pairs[:, 0] == self._floor, 1]] = True
+            touching[pairs[pairs[:, 1] == self._floor, 0]] = True
+        return touching
+
+    def state(self) -> RobotState:
+        d = self.data
+        rot = d.xmat[self._trunk].reshape(3, 3).copy()
+        omega_body = d.qvel[3:6].copy()  # free joint: angular velocity in the body frame
+        touching = self.floor_contacts()
+        r = rot.tolist()
+        rpy = np.array(rpy_scalar(r))
+        return RobotState(
+            time=float(d.time),
+            base_pos=d.qpos[:3].copy(),
+            base_quat=d.qpos[3:7].copy(),
+            base_rot=rot,
+            rpy=rpy,
+            base_vel=d.qvel[:3].copy(),
+            omega_world=rot @ omega_body,
+            omega_body=omega_body,
+            q=d.qpos[7:].copy(),
+            qd=d.qvel[6:].copy(),
+            tau=d.qfrc_actuator[6:].copy(),
+            foot_pos=d.site_xpos[self._foot_sites].copy(),
+            foot_contact=touching[self._foot_geoms],
+            stick_contact=touching[self._stick_geoms],
+            fallen=bool(touching[self._fall_geoms].any()),
+            finite=not self.diverged(),
+        )

@@ -1,0 +1,20 @@
+"""The benchmarks run (tiny budgets); their figures are printed, never asserted on wall time."""
+
+import importlib.util
+from pathlib import Path
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_simulator_benchmark_reports_ratios():
+    result = load("bench_sim").run(ticks=200, repeats=1)
+    assert set(result["ticks_per_s"]) == {"bare_mj_step", "layer_readout_every_tick", "layer_readout_50Hz"}
+    assert all(rate > 0 for rate in result["ticks_per_s"].values())
+    assert result["ratio_50Hz"] > 0 and result["contacts"] >= 4
