@@ -18,3 +18,9 @@ def test_simulator_benchmark_reports_ratios():
     assert set(result["ticks_per_s"]) == {"bare_mj_step", "layer_readout_every_tick", "layer_readout_50Hz"}
     assert all(rate > 0 for rate in result["ticks_per_s"].values())
     assert result["ratio_50Hz"] > 0 and result["contacts"] >= 4
+
+
+def test_training_benchmark_reports_a_ratio():
+    result = load("bench_train").run(steps=120, learning_starts=60, episode_steps=30, repeats=1)
+    assert result["bare_sb3_steps_per_s"] > 0 and result["arrl_steps_per_s"] > 0
+    assert result["optimiser_steps"] >= 3  # the ARRL side really tuned theta' while training

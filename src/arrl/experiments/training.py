@@ -1,0 +1,87 @@
+"""``arrl train`` end to end: train, then the learning-curve figure and a video of the best policy."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from arrl.learning.config import TrainConfig
+from arrl.learning.evaluate import run_episodes
+from arrl.learning.trainer import Trainer
+
+
+def _read(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
+    """Training return per episode, evaluation return and best-so-far against env steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = Path(run)
+    out = Path(out) if out else run / "learning_curve.png"
+    episodes, evals, told = _read(run / "episodes.csv"), _read(run / "evals.csv"), _read(run / "optimiser.csv")
+    fig, (ax, ax_fit) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, height_ratios=[3, 1.3])
+    if episodes:
+        steps = np.array([float(r["step"]) for r in episodes])
+        returns = np.array([float(r["return"]) for r in episodes])
+        warm = np.array([r["phase"] == "warmstart" for r in episodes])
+        ax.scatter(steps[~warm], returns[~warm], s=6, alpha=0.35, label="training episode")
+        if warm.any():
+            ax.scatter(steps[warm], returns[warm], s=6, alpha=0.35, color="0.5", label="black-box warm start")
+    if evals:
+        steps = [float(r["step"]) for r in evals]
+        ax.plot(steps, [float(r["mean_return"]) for r in evals], "o-", label="evaluation (5 episodes)")
+        ax.plot(steps, [float(r["best_return"]) for r in evals], "k--", label="best so far")
+    ax.set_ylabel("return")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(run.name)
+    if told:
+        ax_fit.plot([float(r["step"]) for r in told], [-float(r["fitness"]) for r in told], ".-", ms=3)
+    ax_fit.set_ylabel("optimiser:\n-fitness")
+    ax_fit.set_xlabel("env steps")
+    ax_fit.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def record_video(env, policy, path: str | Path, seconds: float, seed: int = 0, fps: int = 30) -> dict:
+    """One episode of ``policy`` (None: base controller alone) rendered to MP4."""
+    from arrl.sim.render import Renderer, VideoWriter
+
+    sim = env.unwrapped.sim
+    control_dt = env.unwrapped.ticks_per_step * sim.dt
+    every = max(int(round(1.0 / (fps * control_dt))), 1)
+    counter = {"n": 0}
+    with Renderer(sim.model) as renderer, VideoWriter(path, fps=fps) as video:
+        def on_step(_env, _info):
+            if counter["n"] % every == 0:
+                video.append(renderer.frame(sim.data))
+            counter["n"] += 1
+
+        result = run_episodes(env, policy, 1, seed=seed, on_step=on_step)
+    return result
+
+
+def train_and_report(config: TrainConfig, out: str | Path, resume: bool = False, show_progress: bool = True) -> dict:
+    summary = Trainer(config, out, resume=resume, show_progress=show_progress).run()
+    summary["learning_curve"] = str(plot_learning_curve(out))
+    if config.video_seconds > 0:
+        from arrl.experiments.policy import load_best
+
+        _, env, policy = load_best(out)
+        video = Path(out) / "best.mp4"
+        record_video(env, policy, video, config.video_seconds, seed=config.seed)
+        summary["video"] = str(video)
+    return summary

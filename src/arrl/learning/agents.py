@@ -1,0 +1,86 @@
+"""Off-policy agents with the stable-baselines3 API, chosen by name.
+
+"td3" and "sac" are SB3's; any other SB3-API off-policy class plugs in as "module:Class"
+(for example "sb3_contrib:TQC" or "sbx:CrossQ" where those packages are installed).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+AGENTS = {"td3": "stable_baselines3:TD3", "sac": "stable_baselines3:SAC"}
+# paper/original learning rates per agent (SPEC section 5)
+DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4}
+
+
+@dataclass
+class RLConfig:
+    """RL hyperparameters; defaults are the original's (SPEC section 5)."""
+
+    learning_rate: float | None = None  # None: 1e-3 for TD3, 3e-4 for SAC
+    batch_size: int = 256
+    buffer_size: int = 1_000_000  # capped at the run's total steps
+    gamma: float = 0.99
+    learning_starts: int = 10_000  # uniform-random warm-up steps before the first update
+    tau: float = 0.005  # target network soft-update rate
+    net_arch: tuple[int, ...] = (256, 256)  # actor and critics, ReLU
+    train_freq: int = 1  # env steps between updates
+    gradient_steps: int = 1  # gradient steps per update
+    exploration_noise: float = 0.1  # TD3: Gaussian action noise std
+    target_noise: float = 0.2  # TD3: target policy smoothing noise
+    target_noise_clip: float = 0.5  # TD3
+    policy_delay: int = 2  # TD3: actor update every N critic updates
+    sac_alpha: float = 0.2  # SAC: fixed entropy coefficient
+    torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
+    extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
+
+
+def resolve_agent_class(name: str):
+    """The agent class for a registered name or a "module:Class" path."""
+    path = AGENTS.get(name, name)
+    if ":" not in path:
+        raise ValueError(f"unknown agent {name!r}; choose from {', '.join(AGENTS)} or give 'module:Class'")
+    module_name, class_name = path.split(":", 1)
+    try:
+        return getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError) as error:
+        raise ValueError(f"cannot load agent {path!r}: {error}") from None
+
+
+def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, verbose: int = 0):
+    """A fresh agent on ``env`` (a VecEnv) with the config's hyperparameters."""
+    import torch
+
+    cls = resolve_agent_class(name)
+    torch.set_num_threads(config.torch_threads)
+    kwargs = dict(
+        learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE.get(name, 3e-4),
+        batch_size=config.batch_size,
+        buffer_size=int(min(config.buffer_size, max(total_steps, config.batch_size))),
+        gamma=config.gamma,
+        learning_starts=config.learning_starts,
+        tau=config.tau,
+        train_freq=config.train_freq,
+        gradient_steps=config.gradient_steps,
+        policy_kwargs={"net_arch": list(config.net_arch)},
+        seed=seed,
+        verbose=verbose,
+        device="cpu",
+    )
+    if cls.__name__ == "TD3":
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        n = env.action_space.shape[0]
+        kwargs.update(
+            action_noise=NormalActionNoise(np.zeros(n), config.exploration_noise * np.ones(n)),
+            target_policy_noise=config.target_noise,
+            target_noise_clip=config.target_noise_clip,
+            policy_delay=config.policy_delay,
+        )
+    elif cls.__name__ == "SAC":
+        kwargs.update(ent_coef=config.sac_alpha)  # a float: fixed, not learned
+    kwargs.update(config.extra)
+    return cls("MlpPolicy", env, **kwargs)

@@ -1,0 +1,130 @@
+"""The training configuration of ``arrl train`` and its presets."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from arrl.learning.agents import AGENTS, RLConfig
+from arrl.learning.optimisers import OPTIMISERS
+
+EPISODE_STEPS = 1000  # 20 s at 50 Hz: the optimiser budget is counted in these (SPEC section 5)
+
+
+@dataclass
+class TrainConfig:
+    """One training run. Family: ARRL (agent + optimiser), pure RL (optimiser "none"),
+    pure black-box (agent "none"). Defaults are the paper's settings (``--preset paper``)."""
+
+    agent: str = "td3"  # "td3", "sac", "none", or "module:Class" of any SB3-API off-policy agent
+    optimiser: str = "cmaes"  # "cmaes", "tbpsa", "bo" or "none"
+    gait: str = "rose"  # hind-leg gait of the base controller: line, sine, rose, triangle
+    steps: int = 3_000_000  # t_max: env steps of the main phase (RL, or the black-box search)
+    seed: int = 0
+    residual_scale: float = 0.2  # ARRL: executed action = residual_scale * RL action + base controller
+    episodes_per_update: int = 10  # H: training episodes per optimiser step (pure black-box: 1)
+    optimiser_warmup_episodes: int = 1000  # episodes with the initial theta' before the optimiser's first ask
+    optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start)
+    optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
+    bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action, H = 1) before RL starts
+    eval_every: int = 10_000  # env steps between evaluations
+    eval_episodes: int = 5  # deterministic episodes per evaluation
+    checkpoint_every: int = 10_000  # env steps between checkpoints (rounded to evaluation points)
+    video_seconds: float = 20.0  # length of the best policy's video at the end (0: no video)
+    rl: RLConfig = field(default_factory=RLConfig)
+    env_kwargs: dict = field(default_factory=dict)  # extra BipedalWalkEnv arguments
+
+    def __post_init__(self):
+        if isinstance(self.rl, dict):
+            self.rl = RLConfig(**{**self.rl, "net_arch": tuple(self.rl.get("net_arch", RLConfig.net_arch))})
+        if self.agent == "none" and self.optimiser == "none":
+            raise ValueError("agent 'none' with optimiser 'none' trains nothing; pick an agent, an optimiser or both")
+        if self.agent != "none" and self.agent not in AGENTS and ":" not in self.agent:
+            raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}, none, or 'module:Class'")
+        if self.optimiser != "none" and self.optimiser not in OPTIMISERS:
+            raise ValueError(f"unknown optimiser {self.optimiser!r}; choose from {', '.join(OPTIMISERS)}, none")
+        from arrl.controllers.base_controller import GAITS
+
+        if self.gait not in GAITS:
+            raise ValueError(f"unknown gait {self.gait!r}; choose from {', '.join(GAITS)}")
+        for name in ("steps", "episodes_per_update", "eval_every", "eval_episodes", "checkpoint_every"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0:
+            raise ValueError("warm-up episode counts must be >= 0")
+        if self.family == "bb":
+            self.episodes_per_update = 1  # SPEC: pure black-box tells after every episode
+        if self.family == "rl":
+            self.residual_scale = 1.0  # the agent drives the joints alone
+
+    @property
+    def family(self) -> str:
+        if self.agent == "none":
+            return "bb"
+        return "rl" if self.optimiser == "none" else "arrl"
+
+    def resolved_budget(self) -> int:
+        """Optimiser steps: the given budget, or t_max / 1000 / H as in the original."""
+        if self.optimiser_budget is not None:
+            return int(self.optimiser_budget)
+        main = max(self.steps // EPISODE_STEPS // self.episodes_per_update, 1)
+        return main + self.bb_warmstart_episodes
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+PRESETS = {
+    # The paper's settings (SPEC section 5): 3e6 steps, H = 10, optimiser after 1000 episodes.
+    "paper": {},
+    # Sized for 30 minutes on 2 cores. At ~100 RL steps/s, 1.2e5 steps are ~120 episodes: with the
+    # paper's H = 10 and 1000 warm-up episodes the optimiser would never act. Instead a pure
+    # black-box warm start (zero RL action, one optimiser step per episode, at simulator speed,
+    # no gradient updates) tunes theta' first; then ARRL continues the same optimiser with H = 3.
+    "quick": {
+        "agent": "td3",
+        "optimiser": "cmaes",
+        "gait": "rose",
+        "steps": 120_000,
+        "episodes_per_update": 3,
+        "optimiser_warmup_episodes": 0,
+        "bb_warmstart_episodes": 150,
+        "eval_every": 10_000,
+        "checkpoint_every": 10_000,
+        "rl": {"learning_starts": 5_000},
+    },
+}
+
+
+def _merge(base: dict, update: dict) -> dict:
+    out = dict(base)
+    for key, value in update.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def resolve_config(preset: str = "quick", file: str | Path | None = None, **overrides) -> TrainConfig:
+    """Preset, then the JSON config file, then explicit overrides (None values are ignored)."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    merged = _merge(asdict(TrainConfig()), PRESETS[preset])
+    if file is not None:
+        try:
+            from_file = json.loads(Path(file).read_text())
+        except (OSError, json.JSONDecodeError) as error:
+            raise ValueError(f"cannot read config {file}: {error}") from None
+        unknown = set(from_file) - fields
+        if unknown:
+            raise ValueError(f"unknown config fields in {file}: {', '.join(sorted(unknown))}")
+        merged = _merge(merged, from_file)
+    merged = _merge(merged, {k: v for k, v in overrides.items() if v is not None})
+    unknown_rl = set(merged["rl"]) - {f.name for f in dataclasses.fields(RLConfig)}
+    if unknown_rl:
+        raise ValueError(f"unknown rl config fields: {', '.join(sorted(unknown_rl))}")
+    return TrainConfig(**merged)

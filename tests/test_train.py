@@ -1,0 +1,235 @@
+"""The trainer: every family end to end on tiny budgets, Algorithm 1's bookkeeping, determinism, resume."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from arrl.learning.config import TrainConfig, resolve_config
+from arrl.learning.trainer import Trainer
+
+EPISODE = 60  # steps per tiny episode (20 s in the real setting)
+TINY = {
+    "steps": 360,
+    "eval_every": 180,
+    "checkpoint_every": 180,
+    "eval_episodes": 1,
+    "episodes_per_update": 2,
+    "optimiser_warmup_episodes": 0,
+    "optimiser_budget": 30,
+    "video_seconds": 0,
+    "rl": {"learning_starts": 60, "batch_size": 16, "net_arch": (8, 8), "buffer_size": 2000},
+    "env_kwargs": {"max_steps": EPISODE},
+}
+
+
+def tiny(**changes) -> TrainConfig:
+    merged = {**TINY, **changes}
+    merged["rl"] = {**TINY["rl"], **changes.get("rl", {})}
+    return TrainConfig(**merged)
+
+
+def read(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def deterministic_columns(rows, drop=("steps_per_s",)):
+    return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+
+FAMILIES = [
+    ("td3", "cmaes"), ("td3", "tbpsa"), ("td3", "bo"), ("sac", "cmaes"), ("sac", "tbpsa"), ("sac", "bo"),
+    ("td3", "none"), ("sac", "none"),
+    ("none", "cmaes"), ("none", "tbpsa"), ("none", "bo"),
+]
+
+
+@pytest.mark.parametrize("agent, optimiser", FAMILIES)
+def test_every_family_runs_end_to_end(tmp_path, agent, optimiser):
+    config = tiny(agent=agent, optimiser=optimiser, optimiser_budget=6 if optimiser == "bo" else 30)
+    summary = Trainer(config, tmp_path / "run", show_progress=False).run()
+    run = tmp_path / "run"
+    assert summary["main_steps"] >= config.steps or optimiser != "none"
+    for name in ("config.json", "episodes.csv", "evals.csv", "optimiser.csv", "summary.json", "best/theta.json"):
+        assert (run / name).exists(), name
+    assert (run / "best" / "agent.zip").exists() == (agent != "none")
+    assert any((run / "tb").iterdir())
+    assert read(run / "evals.csv") and read(run / "episodes.csv")
+
+
+def test_optimiser_told_once_per_h_episodes_with_their_mean(tmp_path):
+    Trainer(tiny(agent="td3", optimiser="cmaes", episodes_per_update=3), tmp_path, show_progress=False).run()
+    episodes = read(tmp_path / "episodes.csv")
+    told = read(tmp_path / "optimiser.csv")
+    assert len(told) == len(episodes) // 3
+    for i, row in enumerate(told):
+        window = episodes[3 * i: 3 * i + 3]
+        assert int(row["episode"]) == 3 * (i + 1)
+        assert float(row["fitness"]) == pytest.approx(-np.mean([float(r["return"]) for r in window]))
+        # theta' is constant within a window and the told one is the window's
+        assert {r["theta_omega"] for r in window} == {row["theta_omega"]}
+
+
+class ActionRecorder(gym.Wrapper):
+    """Records the actions the agent sends into the env (real env underneath)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.actions = []
+        self.executed = []
+
+    def step(self, action):
+        from arrl.controllers.base_controller import STATE_JOINT_INDEX
+
+        self.actions.append(np.array(action, dtype=np.float32))
+        out = super().step(action)
+        sim = self.env.unwrapped.sim
+        kp = -sim.model.actuator_biasprm[:12, 1]
+        self.executed.append((sim.data.ctrl[:12] / kp)[STATE_JOINT_INDEX])  # the joint targets sent
+        return out
+
+
+def test_replay_buffer_holds_rl_actions_not_the_executed_sum(tmp_path):
+    trainer = Trainer(tiny(agent="td3", optimiser="cmaes", steps=120, eval_every=120, checkpoint_every=120),
+                      tmp_path, show_progress=False)
+    trainer.run_dir.create()
+    trainer._fresh()
+    recorder = ActionRecorder(trainer.env.env)
+    trainer.env.env = recorder
+    trainer._open_logs()
+    from arrl.learning.progress import TrainProgress
+
+    trainer.progress = TrainProgress(1, "arrl", trainer.names, enabled=False)
+    trainer._learn()
+    n = len(recorder.actions)
+    stored = trainer.model.replay_buffer.actions[:n, 0]
+    np.testing.assert_allclose(stored, np.stack(recorder.actions), atol=1e-6)
+    executed = np.stack(recorder.executed)
+    assert np.abs(executed - np.stack(recorder.actions)).max() > 0.1
+
+
+def test_pure_rl_runs_with_the_base_controller_off(tmp_path):
+    trainer = Trainer(tiny(agent="td3", optimiser="none"), tmp_path, show_progress=False)
+    trainer.run()
+    env = trainer.env.unwrapped
+    assert env.base_controller_on is False and env.residual_scale == 1.0
+    thetas = {tuple(float(r[k]) for k in r if k.startswith("theta_")) for r in read(tmp_path / "episodes.csv")}
+    assert len(thetas) == 1 and not read(tmp_path / "optimiser.csv")
+
+
+def test_pure_black_box_never_calls_an_agent(tmp_path):
+    trainer = Trainer(tiny(agent="none", optimiser="cmaes"), tmp_path, show_progress=False)
+    recorder = {}
+    original = Trainer._fresh
+
+    def fresh(self):
+        original(self)
+        recorder["env"] = ActionRecorder(self.env.env)
+        self.env.env = recorder["env"]
+
+    Trainer._fresh = fresh
+    try:
+        trainer.run()
+    finally:
+        Trainer._fresh = original
+    assert trainer.model is None
+    assert np.all(np.stack(recorder["env"].actions) == 0)
+    episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
+    assert len(told) == len(episodes)  # H = 1
+    assert not (tmp_path / "best" / "agent.zip").exists()
+
+
+@pytest.mark.parametrize("agent, optimiser", [("td3", "cmaes"), ("none", "tbpsa")])
+def test_same_seed_same_metrics(tmp_path, agent, optimiser):
+    runs = []
+    for name in ("a", "b"):
+        Trainer(tiny(agent=agent, optimiser=optimiser, seed=7), tmp_path / name, show_progress=False).run()
+        runs.append([deterministic_columns(read(tmp_path / name / f)) for f in
+                     ("episodes.csv", "evals.csv", "optimiser.csv")])
+    assert runs[0] == runs[1]
+
+
+def test_bb_warm_start_then_arrl(tmp_path):
+    config = tiny(agent="td3", optimiser="cmaes", bb_warmstart_episodes=4, episodes_per_update=2)
+    Trainer(config, tmp_path, show_progress=False).run()
+    episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
+    warm = [r for r in episodes if r["phase"] == "warmstart"]
+    assert len(warm) == 4
+    assert [int(r["episode"]) for r in told[:4]] == [1, 2, 3, 4]  # one tell per warm-start episode
+    assert all(int(r["episode"]) % 2 == 0 for r in told[4:])  # then every H = 2 episodes
+
+
+def _train_cmd(out, config_file, *extra):
+    return [sys.executable, "-m", "arrl.cli.main", "train", "--config", str(config_file), "--out", str(out),
+            "--no-progress", *extra]
+
+
+def test_sigkilled_run_resumes_and_matches_an_uninterrupted_one(tmp_path):
+    config = {k: v for k, v in TINY.items()}
+    config.update(steps=720, eval_every=120, checkpoint_every=120, agent="td3", optimiser="cmaes", seed=3)
+    config_file = tmp_path / "tiny.json"
+    config_file.write_text(json.dumps(config))
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(_train_cmd(killed, config_file), env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((killed / "checkpoints").glob("ckpt-*"))) < 2:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (killed / "checkpoints" / "latest").exists(), "no checkpoint before the kill"
+    assert not (killed / "summary.json").exists(), "the run finished before it was killed"
+    before = read(killed / "episodes.csv")
+    latest = (killed / "checkpoints" / (killed / "checkpoints" / "latest").read_text().strip())
+    checkpoint_step = int(latest.name.split("-")[1])
+    subprocess.run(_train_cmd(killed, config_file, "--resume"), env=env, check=True, capture_output=True)
+    after = read(killed / "episodes.csv")
+    kept = [r for r in before if int(r["step"]) <= checkpoint_step]
+    assert after[: len(kept)] == kept  # nothing written before the checkpoint was lost
+    straight = tmp_path / "straight"
+    subprocess.run(_train_cmd(straight, config_file), env=env, check=True, capture_output=True)
+    for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
+        assert deterministic_columns(read(killed / name)) == deterministic_columns(read(straight / name)), name
+
+
+def test_invalid_configurations_are_refused():
+    with pytest.raises(ValueError, match="trains nothing"):
+        TrainConfig(agent="none", optimiser="none")
+    with pytest.raises(ValueError):
+        TrainConfig(agent="ppo")
+    with pytest.raises(ValueError):
+        TrainConfig(optimiser="adam")
+    with pytest.raises(ValueError):
+        TrainConfig(steps=0)
+    with pytest.raises(ValueError):
+        TrainConfig(gait="moonwalk")
+    assert resolve_config("quick").bb_warmstart_episodes > 0
+    assert resolve_config("paper").steps == 3_000_000
+
+
+def test_cli_refuses_bad_combinations_before_starting(tmp_path, capsys):
+    from arrl.cli.main import main
+
+    for argv in (["train", "--agent", "none", "--optimiser", "none"], ["train", "--steps", "0"],
+                 ["train", "--agent", "ppo"], ["train", "--gait", "hop"],
+                 ["train", "--resume"], ["train", "--config", str(tmp_path / "missing.json")]):
+        assert main(argv + ["--out", str(tmp_path / "never")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("arrl: error:") and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "never").exists()
+
+
+def test_refuses_to_overwrite_a_run(tmp_path):
+    Trainer(tiny(agent="none", optimiser="cmaes", steps=60), tmp_path, show_progress=False).run()
+    with pytest.raises(FileExistsError):
+        Trainer(tiny(agent="none", optimiser="cmaes", steps=60), tmp_path, show_progress=False).run()
