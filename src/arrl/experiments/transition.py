@@ -1,0 +1,111 @@
+"""One mode transition from a settled, perturbed start (``arrl transition``), optionally followed by
+a hold on two legs under the PD-only base controller, with an optional video."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from arrl.controllers.base_controller import BaseController, as_theta
+from arrl.envs.bipedal import BipedalWalkConfig
+from arrl.modes.transition import TransitionConfig, biped_to_quad, quad_to_biped, settle_in_stance
+from arrl.sim.simulator import Simulator
+
+TARGETS = ("biped", "quad")
+START_STANCE = {"biped": "quad", "quad": "biped"}
+# theta' of the hold (THETA_NAMES order): no gait (A/omega, omega, dx = 0), front-arm PD on pitch and yaw
+HOLD_THETA = (0.0, 0.0, 0.05, 0.005, 0.05, 0.005, 0.0)
+_EPISODE = BipedalWalkConfig()  # the bipedal task's policy rate and pitch limit
+
+
+@dataclass(frozen=True)
+class TransitionRunConfig:
+    """Options of ``arrl transition``."""
+
+    to: str = "biped"  # "biped": stand up from the quadruped stance; "quad": get down from the bipedal stance
+    seed: int = 0  # seeds the initial joint perturbation
+    perturbation: float = 0.05  # rad, U(+-) on every initial joint angle (targets stay nominal)
+    settle_s: float = 0.5  # s in the start stance before the transition
+    hold_s: float = 0.0  # s on two legs after a stand-up, under the PD base controller (no gait)
+    hold_theta: tuple[float, ...] = HOLD_THETA  # theta' of that hold
+    video: str | None = None  # MP4 path; None: no video
+    video_size: tuple[int, int] = (640, 480)  # width, height in pixels
+    transition: TransitionConfig = field(default_factory=TransitionConfig)
+
+    def __post_init__(self):
+        if self.to not in TARGETS:
+            raise ValueError(f"to must be one of {', '.join(TARGETS)}, got {self.to!r}")
+        if self.perturbation < 0:
+            raise ValueError(f"perturbation must be >= 0, got {self.perturbation}")
+        if self.settle_s < 0 or self.hold_s < 0:
+            raise ValueError("settle_s and hold_s must be >= 0")
+        if self.hold_s > 0 and self.to != "biped":
+            raise ValueError("a hold on two legs follows only a transition to biped")
+        as_theta(self.hold_theta, None)
+
+
+def hold_biped(sim: Simulator, pitch_ref: float, seconds: float, theta=HOLD_THETA, on_frame=None,
+               frame_period: float = 1.0 / 30.0) -> dict:
+    """Balance on two legs under the base controller without a gait; report how well it held.
+
+    ``held`` means: no fall, |pitch - pitch_ref| kept within the bipedal episode's limit (0.65 rad,
+    paper section III-B) and the robot still on its toes and sticks at the end. The controller
+    runs at the policy rate of the bipedal task (50 Hz).
+    """
+    controller = BaseController(None, theta, params=sim.params, dt=sim.dt)
+    controller.reset(pitch_ref)
+    ticks = sim.ticks(_EPISODE.policy_dt)
+    state = sim.state()
+    worst, fell = 0.0, False
+    next_frame = sim.time + frame_period
+    for _ in range(int(round(seconds / (ticks * sim.dt)))):
+        sim.step_ctrl_sequence(sim.position_targets_to_ctrl(controller.step(state, ticks)))
+        state = sim.state()
+        worst = max(worst, abs(state.pitch - pitch_ref))
+        if on_frame is not None and sim.time >= next_frame:
+            on_frame(sim)
+            next_frame += frame_period
+        if state.fallen or not state.finite or worst > _EPISODE.pitch_limit:
+            fell = True
+            break
+    on_feet = bool(state.foot_contact[2:].all() and state.stick_contact.all() and not state.foot_contact[:2].any())
+    return {
+        "held": bool(not fell and on_feet),
+        "seconds": seconds,
+        "max_abs_pitch_error": worst,
+        "final_pitch": state.pitch,
+        "final_height": state.height,
+        "on_toes_and_sticks": on_feet,
+    }
+
+
+def run_transition(config: TransitionRunConfig = TransitionRunConfig(), sim: Simulator | None = None) -> dict:
+    """Settle in the start stance from a perturbed start, run the transition (and the hold)."""
+    from arrl.sim.render import Renderer, VideoWriter
+
+    sim = sim or Simulator()
+    rng = np.random.default_rng(config.seed)
+    targets = settle_in_stance(sim, START_STANCE[config.to], rng, config.perturbation, config.settle_s)
+    run = quad_to_biped if config.to == "biped" else biped_to_quad
+    renderer = Renderer(sim.model, *config.video_size) if config.video else None
+    fps = round(1.0 / config.transition.frame_period)
+    with VideoWriter(config.video, fps=fps) as video:
+        on_frame = (lambda s: video.append(renderer.frame(s.data))) if renderer else None
+        result = run(sim, config.transition, targets, on_frame)
+        hold = None
+        if config.hold_s > 0 and result.success:
+            hold = hold_biped(sim, result.pitch_ref, config.hold_s, config.hold_theta, on_frame,
+                              config.transition.frame_period)
+    if renderer:
+        renderer.close()
+    out = result.as_dict()
+    out.pop("final_targets")
+    out["phases"] = [asdict(p) for p in result.phases]
+    out["config"] = {"to": config.to, "seed": config.seed, "perturbation": config.perturbation,
+                     "settle_s": config.settle_s, "hold_s": config.hold_s}
+    if config.hold_s > 0:
+        out["hold"] = hold
+    if config.video:
+        out["video"] = str(config.video)
+    return out
