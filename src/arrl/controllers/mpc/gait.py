@@ -1,0 +1,49 @@
+"""Gaits as offset/duration schedules (MIT Cheetah-Software's ``OffsetDurationGait``).
+
+A gait is a period, one phase offset per leg and a duty factor: leg i is in stance while
+``(phase - offset_i) mod 1 < duty``. Trot moves the diagonal pairs (FR, RL) and (FL, RR) half a
+period apart; stand keeps all four feet down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A periodic contact schedule; phases in [0, 1), legs in LEG_NAMES order."""
+
+    name: str
+    offsets: tuple[float, float, float, float]  # stance start of each leg, fraction of the period
+    duty: float  # stance fraction of the period; 1 = never lifts a foot
+
+    def __post_init__(self):
+        if not 0 < self.duty <= 1:
+            raise ValueError(f"duty must be in (0, 1], got {self.duty}")
+
+    def _local(self, phase) -> np.ndarray:
+        """Each leg's own phase since its stance began, (..., 4)."""
+        return (np.asarray(phase, float)[..., None] - np.asarray(self.offsets)) % 1.0
+
+    def contact(self, phase) -> np.ndarray:
+        """Stance flags (..., 4) at gait phase(s)."""
+        return self._local(phase) < self.duty
+
+    def swing_progress(self, phase) -> np.ndarray:
+        """How far each leg is through its swing, in [0, 1) (0 for stance legs), (..., 4)."""
+        if self.duty >= 1:
+            return np.zeros(np.shape(phase) + (4,))
+        local = self._local(phase)
+        return np.where(local < self.duty, 0.0, (local - self.duty) / (1.0 - self.duty))
+
+    def boundaries(self) -> np.ndarray:
+        """Phases where some foot lifts or lands: where the gait may be left without a foot in the air."""
+        events = np.concatenate([np.asarray(self.offsets), (np.asarray(self.offsets) + self.duty)]) % 1.0
+        return np.unique(np.round(events, 12))
+
+
+TROT = Gait("trot", offsets=(0.0, 0.5, 0.5, 0.0), duty=0.5)
+STAND = Gait("stand", offsets=(0.0, 0.0, 0.0, 0.0), duty=1.0)

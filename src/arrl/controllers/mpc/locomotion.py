@@ -1,0 +1,323 @@
+"""Quadruped mode: convex-MPC locomotion on the robot's leg-controller interface (SPEC 7).
+
+Every physics tick (500 Hz) the controller advances the gait, and every ``ticks_per_mpc``
+ticks it re-solves the MPC for the stance forces. Each tick it commands, through
+:meth:`Simulator.command`, per leg:
+
+- stance: ``tau_ff = J^T (-R^T f)`` (the foot pushes the ground with -f) plus the legs' own
+  gravity torques, and a joint damping ``kd (qd_des - qd)`` about the joint speeds that keep
+  the foot still on the floor;
+- swing: PD on the joint angles of the swing curve to the Raibert foothold, with the curve's
+  velocity as ``qd_des``.
+
+Usage (the multi-modal demo drives it chunk by chunk)::
+
+    controller = ConvexMPCLocomotion(sim)      # robot in the quadruped stance; starts in "stand"
+    controller.set_command(0.5, 0.0, 0.0)      # trot at 0.5 m/s (ramped)
+    controller.step(sim.ticks(2.0))
+    controller.stop()                          # ramp to zero, trot in place, then stand
+    while not controller.settled:
+        controller.step(10)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arrl.controllers.mpc.gait import STAND, TROT, Gait
+from arrl.controllers.mpc.legs import LegKinematics
+from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig, Solution
+from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew, yaw_rotations
+from arrl.controllers.mpc.swing import raibert_footholds, swing_point
+from arrl.robot.poses import quadruped_stance
+from arrl.sim.simulator import RobotState, Simulator
+
+N_LEGS = 4
+
+
+@dataclass(frozen=True)
+class LocomotionConfig:
+    """Options of the convex-MPC locomotion controller. Gains are per joint (abad, hip, knee)."""
+
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    ticks_per_mpc: int = 13  # MPC period in physics ticks: 26 ms at 2 ms (SPEC 7: 26-30 ms)
+    gait_period_steps: int = 10  # trot cycle in MPC periods (Cheetah-Software: 10), 0.26 s by default
+    body_height: float | None = None  # m, torso height to hold; None: the quadruped stance's
+    swing_height: float = 0.07  # m, swing apex above the lift-off point
+    max_position_lag: float = 0.1  # m, how far the desired position may run ahead of (or behind) the CoM
+    max_yaw_lag: float = 0.2  # rad, likewise for the desired heading
+    capture_gain: float = 1.0  # k of the capture-point term k sqrt(h/g)(v - v_cmd) of the foothold
+    max_acceleration: float = 1.0  # m/s^2, ramp of the commanded (vx, vy)
+    max_yaw_acceleration: float = 2.0  # rad/s^2, ramp of the commanded yaw rate
+    swing_kp: tuple[float, float, float] = (40.0, 40.0, 40.0)  # N m/rad
+    swing_kd: tuple[float, float, float] = (1.0, 1.0, 1.0)  # N m s/rad
+    stance_kd: tuple[float, float, float] = (0.5, 0.5, 0.5)  # N m s/rad, damping about the no-slip speeds
+    # add the legs' own gravity and velocity-product torques (MuJoCo's bias forces of the joints),
+    # which J^T f leaves out: without them the feet push about 0.5 N off the planned forces
+    leg_bias_compensation: bool = True
+    leg_update_ticks: int = 1  # ticks between leg commands (J^T f and swing targets); 1 = 500 Hz
+    max_joint_speed_target: float = 30.0  # rad/s, bound on qd_des near a singular leg
+    settle_speed: float = 0.05  # m/s, |v_xy| under which a standing robot counts as settled
+    settle_yaw_rate: float = 0.1  # rad/s, |omega_z| likewise
+    settle_time: float = 0.3  # s the robot must stand still to be settled
+    stop_speed: float = 0.1  # m/s, |v_xy| under which a stopping trot may put all feet down
+
+    def __post_init__(self):
+        if self.ticks_per_mpc < 1 or self.gait_period_steps < 2 or self.gait_period_steps % 2:
+            raise ValueError("ticks_per_mpc must be >= 1 and gait_period_steps an even number >= 2")
+        if self.leg_update_ticks < 1:
+            raise ValueError(f"leg_update_ticks must be >= 1, got {self.leg_update_ticks}")
+        if self.body_height is not None and not 0.1 < self.body_height < 0.4:
+            raise ValueError(f"body_height must be in (0.1, 0.4) m, got {self.body_height}")
+        if not self.max_acceleration > 0 or not self.max_yaw_acceleration > 0:
+            raise ValueError("command accelerations must be positive")
+        for name in ("swing_kp", "swing_kd", "stance_kd"):
+            if len(getattr(self, name)) != 3 or min(getattr(self, name)) < 0:
+                raise ValueError(f"{name} needs three non-negative gains (abad, hip, knee)")
+
+
+class ConvexMPCLocomotion:
+    """Trot or stand on a :class:`Simulator` under convex MPC; the robot must be on its four feet.
+
+    Args:
+        sim: the simulator, with the robot in (or near) the quadruped stance.
+        config: controller options.
+    """
+
+    def __init__(self, sim: Simulator, config: LocomotionConfig = LocomotionConfig()):
+        self.sim, self.config = sim, config
+        stance = quadruped_stance(sim.params)
+        self.body = SingleRigidBody.from_model(sim.model, stance.q)
+        self.legs = LegKinematics(sim.params)
+        self.mpc_dt = config.ticks_per_mpc * sim.dt
+        self.mpc = ConvexMPC(self.body, self.mpc_dt, config.mpc)
+        self.body_height = config.body_height if config.body_height is not None else float(stance.base_pos[2])
+        self.foot_radius = sim.params.foot_radius
+        self.period_ticks = config.gait_period_steps * config.ticks_per_mpc
+        self.swing_time = (1.0 - TROT.duty) * self.period_ticks * sim.dt
+        self.stance_time = TROT.duty * self.period_ticks * sim.dt
+        self._gains_stance = (np.zeros(3), np.asarray(config.stance_kd, float))
+        self._gains_swing = (np.asarray(config.swing_kp, float), np.asarray(config.swing_kd, float))
+
+        self.command = np.zeros(3)  # target (vx, vy, yaw rate), body frame
+        self.ramped_command = np.zeros(3)  # what the MPC tracks, acceleration-limited
+        self._stopping = False
+        self._trot_requested = False
+        self._tick = 0
+        self._gait_tick = 0
+        self.gait: Gait = STAND
+        self._contact = np.ones(N_LEGS, bool)
+        self._gain_mask: np.ndarray | None = None
+        self._forces = np.tile([0.0, 0.0, self.body.mass * GRAVITY / N_LEGS], (N_LEGS, 1))
+        state = sim.state()
+        self._swing_start = state.foot_pos.copy()
+        self._footholds = state.foot_pos.copy()
+        self._hold_stand(state)
+        self._still_since: float | None = None
+        self.solve_times: list[float] = []  # s of wall time per MPC update (model, QP data, OSQP)
+        self.osqp_times: list[float] = []  # s of OSQP's own run time per solve
+        self.iterations: list[int] = []
+        self.status_counts: dict[str, int] = {}
+        self.last_solution: Solution | None = None
+
+    # --- the public interface ---------------------------------------------------------
+    def set_command(self, vx: float, vy: float = 0.0, yaw_rate: float = 0.0) -> None:
+        """Body-frame velocity (m/s) and yaw rate (rad/s) to track; a non-zero one starts the trot."""
+        command = np.array([vx, vy, yaw_rate], float)
+        if not np.all(np.isfinite(command)):
+            raise ValueError(f"command must be finite, got {command}")
+        self.command = command
+        self._stopping = False
+        if np.any(command != 0):
+            self.trot()
+
+    def trot(self) -> None:
+        """Trot (in place until a command says otherwise)."""
+        self._stopping = False
+        self._trot_requested = True
+        self._still_since = None  # no longer ready for a transition
+
+    def stop(self) -> None:
+        """Ramp the command to zero, then put all feet down and stand."""
+        self.command = np.zeros(3)
+        self._stopping = True
+        self._trot_requested = False
+
+    @property
+    def settled(self) -> bool:
+        """Standing on four feet, still for ``settle_time``: ready for a transition."""
+        return self._still_since is not None and self.sim.time - self._still_since >= self.config.settle_time
+
+    @property
+    def gait_name(self) -> str:
+        return self.gait.name
+
+    def step(self, n_ticks: int) -> None:
+        """Advance ``n_ticks`` physics ticks under control."""
+        sim, cfg = self.sim, self.config
+        for _ in range(n_ticks):
+            state = sim.state()
+            self._advance_gait(state)
+            if self._tick % cfg.ticks_per_mpc == 0:
+                self._mpc_update(state)
+            if self._tick % cfg.leg_update_ticks == 0:
+                self._command_legs(state)
+            sim.step(1)
+            self._tick += 1
+            self._gait_tick = (self._gait_tick + 1) % self.period_ticks
+
+    # --- gait ---------------------------------------------------------------------------
+    @property
+    def phase(self) -> float:
+        return self._gait_tick / self.period_ticks
+
+    def _advance_gait(self, state: RobotState) -> None:
+        if self._tick % self.config.ticks_per_mpc == 0:
+            self._switch_gait(state)
+        contact = self.gait.contact(self.phase)
+        lift = self._contact & ~contact
+        if lift.any():
+            self._swing_start[lift] = state.foot_pos[lift]
+        self._contact = contact
+
+    def _switch_gait(self, state: RobotState) -> None:
+        """Gait changes happen at MPC steps where no foot is in the air."""
+        at_boundary = np.any(np.isclose(self.phase, TROT.boundaries()))
+        if self.gait is STAND and self._trot_requested:
+            self.gait, self._gait_tick = TROT, 0
+            self._still_since = None
+        elif (self.gait is TROT and self._stopping and at_boundary and not np.any(self.ramped_command)
+              and np.hypot(*state.base_vel[:2]) < self.config.stop_speed):
+            self.gait, self._gait_tick = STAND, 0
+            self._hold_stand(state)
+        if self.gait is STAND:
+            still = (np.hypot(*state.base_vel[:2]) < self.config.settle_speed
+                     and abs(state.omega_world[2]) < self.config.settle_yaw_rate)
+            if not still:
+                self._still_since = None
+            elif self._still_since is None:
+                self._still_since = state.time
+
+    def _hold_stand(self, state: RobotState) -> None:
+        """Standing holds the CoM over the feet's centre and the current heading."""
+        self._desired_xy = state.foot_pos[:, :2].mean(axis=0)
+        self._desired_yaw = euler_zyx(state.base_rot)[2]
+
+    # --- MPC ------------------------------------------------------------------------------
+    def _ramp_command(self) -> None:
+        cfg = self.config
+        limit = self.mpc_dt * np.array([cfg.max_acceleration, cfg.max_acceleration, cfg.max_yaw_acceleration])
+        self.ramped_command += np.clip(self.command - self.ramped_command, -limit, limit)
+
+    def _mpc_update(self, state: RobotState) -> None:
+        start = time.perf_counter()
+        self._ramp_command()
+        cfg, n = self.config, self.config.mpc.horizon
+        rot = state.base_rot
+        theta = euler_zyx(rot)
+        com_offset = rot @ self.body.com_offset
+        com = state.base_pos + com_offset
+        x0 = np.concatenate([theta, com, state.omega_world, state.base_vel + np.cross(state.omega_world, com_offset)])
+
+        # reference: from a desired pose that integrates the command (held while standing) and is
+        # kept on a leash of the robot: an integral on velocity errors that cannot wind up
+        t = self.mpc_dt * np.arange(1, n + 1)
+        vx, vy, yaw_rate = self.ramped_command
+        moving = self.gait is not STAND
+        yaw_lag = np.angle(np.exp(1j * (self._desired_yaw - theta[2]))) + moving * yaw_rate * self.mpc_dt
+        self._desired_yaw = theta[2] + np.clip(yaw_lag, -cfg.max_yaw_lag, cfg.max_yaw_lag)
+        if moving:
+            self._desired_xy = self._desired_xy + self.mpc_dt * (
+                yaw_rotations(np.array([self._desired_yaw]))[0, :2, :2] @ np.array([vx, vy]))
+        lag = self._desired_xy - com[:2]
+        self._desired_xy = com[:2] + lag * min(1.0, cfg.max_position_lag / max(np.linalg.norm(lag), 1e-12))
+        yaw = self._desired_yaw + yaw_rate * t
+        velocity = yaw_rotations(yaw)[:, :2, :2] @ np.array([vx, vy])
+        x_ref = np.zeros((n, 12))
+        x_ref[:, 2] = yaw
+        x_ref[:, 3:5] = self._desired_xy + np.cumsum(velocity * self.mpc_dt, axis=0)
+        x_ref[:, 5] = self.body_height + self.body.com_offset[2]
+        x_ref[:, 8] = yaw_rate
+        x_ref[:, 9:11] = velocity
+
+        # contact schedule and where each stance foot is at each step of the horizon
+        phases = (self._gait_tick + cfg.ticks_per_mpc * np.arange(n)) / self.period_ticks
+        contact = self.gait.contact(phases % 1.0)
+        command_velocity = yaw_rotations(np.array([theta[2]]))[0, :2, :2] @ np.array([vx, vy])
+        self._plan_footholds(state, theta[2], command_velocity, yaw_rate)
+        feet = self._horizon_feet(state, contact, command_velocity)
+        # lever arms from where the CoM will be if it moves as commanded from where it is now (not
+        # from the leashed reference, which may lead it by up to max_position_lag)
+        path = com + np.concatenate([np.cumsum(velocity * self.mpc_dt, axis=0), np.zeros((n, 1))], axis=1)
+        path[:, 2] = x_ref[:, 5]
+        feet_rel = feet - path[:, None, :]
+        feet_rel[..., 2] -= self.foot_radius  # forces act at the contact point, not the foot centre
+
+        solution = self.mpc.solve(x0, x_ref, yaw, feet_rel, contact)
+        self._forces = solution.forces
+        self.last_solution = solution
+        self.status_counts[solution.status] = self.status_counts.get(solution.status, 0) + 1
+        self.osqp_times.append(solution.osqp_time)
+        self.iterations.append(solution.iterations)
+        self.solve_times.append(time.perf_counter() - start)
+
+    def _plan_footholds(self, state: RobotState, yaw: float, command_velocity: np.ndarray, yaw_rate: float) -> None:
+        if self.gait.duty >= 1:
+            return
+        swing = ~self._contact
+        progress = self.gait.swing_progress(self.phase)
+        to_touchdown = (1.0 - progress) * self.swing_time
+        footholds = raibert_footholds(
+            state.base_pos, yaw, state.base_vel[:2], command_velocity, yaw_rate, self.legs.nominal_feet_xy,
+            to_touchdown, self.stance_time, self.body_height, self.config.capture_gain, self.foot_radius,
+        )
+        self._footholds[swing] = footholds[swing]
+
+    def _horizon_feet(self, state: RobotState, contact: np.ndarray, command_velocity: np.ndarray) -> np.ndarray:
+        """(N, 4, 3): a stance foot stays where it is; a swinging one is at its foothold; one that
+        lifts and lands again within the horizon lands a gait period's travel ahead."""
+        feet = np.where(self._contact[:, None], state.foot_pos, self._footholds)
+        horizon = np.repeat(feet[None], len(contact), axis=0)
+        moved = self._contact & np.logical_or.accumulate(~contact, axis=0)  # in stance now, swung since
+        shift = np.zeros(3)
+        shift[:2] = command_velocity * self.period_ticks * self.sim.dt
+        horizon[moved] += shift
+        return horizon
+
+    # --- leg control ------------------------------------------------------------------------
+    def _command_legs(self, state: RobotState) -> None:
+        cfg = self.config
+        rot = state.base_rot
+        q = state.q.reshape(N_LEGS, 3)
+        jac = self.legs.jacobians(q)
+        feet_body = self.legs.foot_positions(q)
+        # stance: the foot pushes the ground with -f; the joints hold it still relative to the floor
+        tau = np.einsum("lij,li->lj", jac, -self._forces @ rot)
+        spin = skew(state.omega_body).T  # rows @ spin = omega x rows (np.cross is 10x slower here)
+        foot_velocity = -(state.base_vel @ rot) - feet_body @ spin
+        q_des = q.copy()
+        contact = self._contact
+        if not contact.all():
+            swing = ~contact
+            progress = self.gait.swing_progress(self.phase)
+            pos, vel = swing_point(self._swing_start, self._footholds, progress, cfg.swing_height, self.swing_time)
+            pos_body = (pos - state.base_pos) @ rot
+            vel_body = (vel - state.base_vel) @ rot - pos_body @ spin
+            q_des[swing] = self.legs.inverse(pos_body)[swing]
+            foot_velocity[swing] = vel_body[swing]
+            tau[swing] = 0.0
+        if cfg.leg_bias_compensation:
+            tau += self.sim.data.qfrc_bias[6:].reshape(N_LEGS, 3)
+        qd_des = np.linalg.solve(jac, foot_velocity[..., None])[..., 0]
+        np.clip(qd_des, -cfg.max_joint_speed_target, cfg.max_joint_speed_target, out=qd_des)
+        if self._gain_mask is None or np.any(self._gain_mask != contact):
+            self._gain_mask = contact.copy()
+            kp = np.where(contact[:, None], self._gains_stance[0], self._gains_swing[0]).ravel()
+            kd = np.where(contact[:, None], self._gains_stance[1], self._gains_swing[1]).ravel()
+            self.sim.command(q_des.ravel(), qd_des.ravel(), tau.ravel(), kp, kd)
+        else:
+            self.sim.command(q_des.ravel(), qd_des.ravel(), tau.ravel())
+

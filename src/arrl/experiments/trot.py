@@ -1,0 +1,185 @@
+"""Trot under convex MPC for a while and report how well the command was tracked (``arrl trot``).
+
+The robot starts in the quadruped stance with its joints perturbed, stands for ``settle`` s
+under the MPC, then trots at the commanded (ramped) velocity. Velocities are averaged over the
+window after ``transient`` s of trotting; attitude extremes cover the whole trot. Roll and pitch
+are the Z-Y-X angles of the torso (regular at any heading; the seed turns the robot anywhere), so
+|pitch| is the same as the project's nose-up pitch for a level torso. An optional
+lateral push (an impulse, N s, spread over ``push_duration``) hits the torso in the middle.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
+from arrl.controllers.mpc.srb import euler_zyx
+from arrl.robot.attitude import quat_from_matrix
+from arrl.robot.poses import quadruped_stance
+from arrl.sim.simulator import Simulator
+
+SAMPLE_SECONDS = 0.02  # the run is driven and sampled in chunks of this length
+
+
+@dataclass(frozen=True)
+class TrotConfig:
+    """Options of ``arrl trot``. The seed draws the initial joint perturbation and heading."""
+
+    vx: float = 0.5  # m/s, forward command (body frame)
+    vy: float = 0.0  # m/s, lateral command, left positive
+    yaw_rate: float = 0.0  # rad/s, turning command, counter-clockwise positive
+    seconds: float = 10.0  # s of trotting after the settle
+    seed: int = 0
+    perturbation: float = 0.05  # rad, uniform +- on every initial joint angle
+    random_heading: bool = True  # start facing a seeded random direction in [-pi, pi)
+    settle: float = 0.5  # s standing under the MPC before the command starts
+    transient: float = 2.0  # s of trotting left out of the velocity averages (ramp and settling)
+    push: float = 0.0  # N s, lateral impulse on the torso (toward its left) in the middle of the trot
+    push_duration: float = 0.1  # s over which the push is spread
+    recovery_window: float = 2.0  # s at the end in which a pushed run must be back on track
+    controller: LocomotionConfig = field(default_factory=LocomotionConfig)
+    video: str | None = None  # MP4 path; None: no video
+    video_fps: int = 30
+
+    def __post_init__(self):
+        if not self.seconds > 0 or self.settle < 0 or self.transient < 0:
+            raise ValueError("seconds must be positive, settle and transient non-negative")
+        if self.transient >= self.seconds:
+            raise ValueError(f"transient ({self.transient} s) must be shorter than seconds ({self.seconds} s)")
+        if self.perturbation < 0 or self.push < 0 or not self.push_duration > 0:
+            raise ValueError("perturbation and push must be >= 0, push_duration > 0")
+        if not all(np.isfinite([self.vx, self.vy, self.yaw_rate])):
+            raise ValueError("the command must be finite")
+        if self.recovery_window > self.seconds / 2:
+            raise ValueError("recovery_window must be at most half the run")
+
+
+def _start(sim: Simulator, config: TrotConfig) -> None:
+    pose = quadruped_stance(sim.params)
+    rng = np.random.default_rng(config.seed)
+    q0 = pose.q + rng.uniform(-config.perturbation, config.perturbation, pose.q.shape)
+    heading = rng.uniform(-np.pi, np.pi) if config.random_heading else 0.0
+    c, s = np.cos(heading), np.sin(heading)
+    quat = quat_from_matrix(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
+    sim.reset(q0, pose.base_pos + [0.0, 0.0, 0.005], quat)
+    sim.command(pose.q)
+
+
+def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) -> dict:
+    """Stand, trot at the command for ``seconds``, and measure it."""
+    sim = sim or Simulator()
+    _start(sim, config)
+    controller = ConvexMPCLocomotion(sim, config.controller)
+    chunk = sim.ticks(SAMPLE_SECONDS)
+    wall = 0.0
+
+    renderer = writer = None
+    if config.video:
+        from arrl.sim.render import Renderer, VideoWriter
+
+        renderer, writer = Renderer(sim.model), VideoWriter(Path(config.video), config.video_fps)
+    next_frame = 0.0
+
+    def advance(n_chunks: int, on_sample=None) -> bool:
+        nonlocal wall, next_frame
+        for _ in range(n_chunks):
+            start = time.perf_counter()
+            controller.step(chunk)
+            wall += time.perf_counter() - start
+            state = sim.state()
+            if on_sample:
+                on_sample(state)
+            if writer is not None and sim.time >= next_frame:
+                writer.append(renderer.frame(sim.data))
+                next_frame += 1.0 / config.video_fps
+            if state.fallen or not state.finite:
+                return False
+        return True
+
+    trunk = sim.model.body("trunk").id
+    samples: list[tuple] = []
+    push_chunks = int(round(config.push_duration / SAMPLE_SECONDS))
+    push_at = int(round(config.seconds / 2 / SAMPLE_SECONDS))
+
+    def record(state):
+        roll, pitch, yaw = euler_zyx(state.base_rot)  # regular at every heading, unlike the Y-Z-X rpy
+        c, s = np.cos(yaw), np.sin(yaw)
+        v_heading = np.array([c * state.base_vel[0] + s * state.base_vel[1], -s * state.base_vel[0] + c * state.base_vel[1]])
+        samples.append((state.time, *state.base_pos, *v_heading, state.omega_world[2], roll, pitch,
+                        float(state.stick_contact.any())))
+
+    try:
+        upright = advance(int(round(config.settle / SAMPLE_SECONDS)))
+        record(sim.state())
+        controller.set_command(config.vx, config.vy, config.yaw_rate)
+        n_chunks = int(round(config.seconds / SAMPLE_SECONDS))
+        for i in range(n_chunks):
+            if not upright:
+                break
+            if config.push > 0 and push_at <= i < push_at + push_chunks:
+                left = sim.state().base_rot[:, 1]
+                sim.data.xfrc_applied[trunk, :3] = config.push / config.push_duration * np.array([left[0], left[1], 0.0])
+            else:
+                sim.data.xfrc_applied[trunk, :3] = 0.0
+            upright = advance(1, record)
+    finally:
+        sim.data.xfrc_applied[trunk, :3] = 0.0
+        if writer is not None:
+            writer.close()
+            renderer.close()
+    return _summary(config, controller, np.array(samples), fell=not upright, wall=wall, sim_seconds=sim.time)
+
+
+def _summary(config: TrotConfig, controller: ConvexMPCLocomotion, samples: np.ndarray, fell: bool, wall: float,
+             sim_seconds: float) -> dict:
+    t, pos, v_heading, yaw_rate = samples[:, 0], samples[:, 1:4], samples[:, 4:6], samples[:, 6]
+    roll, pitch = samples[:, 7], samples[:, 8]
+    command = np.array([config.vx, config.vy, config.yaw_rate])
+    window = t >= config.settle + config.transient
+    if not window.any():
+        window = np.ones(len(t), bool)
+    span = t[window][-1] - t[window][0] if window.sum() > 1 else np.nan
+    errors = np.column_stack([v_heading, yaw_rate])[window] - command
+    solve_ms = 1e3 * np.asarray(controller.solve_times)
+    result = {
+        "config": asdict(config),
+        "fell": bool(fell),
+        "trot_seconds": float(t[-1] - config.settle),
+        "mean_velocity_body": v_heading[window].mean(axis=0).tolist(),  # heading frame: (forward, left)
+        "mean_yaw_rate": float(yaw_rate[window].mean()),
+        "mean_velocity_world": ((pos[window][-1, :2] - pos[window][0, :2]) / span).tolist(),
+        "tracking_error_rms": {
+            "vx": float(np.sqrt(np.mean(errors[:, 0] ** 2))),
+            "vy": float(np.sqrt(np.mean(errors[:, 1] ** 2))),
+            "yaw_rate": float(np.sqrt(np.mean(errors[:, 2] ** 2))),
+        },
+        "mean_height": float(pos[window, 2].mean()),
+        "max_abs_roll": float(np.abs(roll).max()),
+        "max_abs_pitch": float(np.abs(pitch).max()),
+        "distance": float(np.linalg.norm(pos[-1, :2] - pos[0, :2])),
+        "stick_contact_fraction": float(samples[:, 9].mean()),  # sticks must stay off the floor on four legs
+        "mpc_solve_ms": {"median": float(np.median(solve_ms)), "max": float(solve_ms.max())},
+        "osqp_ms_median": float(1e3 * np.median(controller.osqp_times)),
+        "osqp_iterations_mean": float(np.mean(controller.iterations)),
+        "osqp_status": dict(controller.status_counts),
+        "mpc_solves": len(solve_ms),
+        "real_time_factor": float(sim_seconds / wall) if wall > 0 else float("nan"),
+    }
+    if config.push > 0:
+        tail = t >= t[-1] - config.recovery_window
+        tail_speed = v_heading[tail].mean(axis=0)
+        result["push"] = {
+            "impulse": config.push,
+            "time": config.settle + config.seconds / 2,
+            "max_abs_roll_after": float(np.abs(roll[t >= config.settle + config.seconds / 2]).max()),
+            "tail_velocity_body": tail_speed.tolist(),
+            "tail_max_abs_roll": float(np.abs(roll[tail]).max()),
+            "tail_max_abs_pitch": float(np.abs(pitch[tail]).max()),
+            "recovered": bool(not fell and abs(tail_speed[0] - config.vx) < 0.1 and abs(tail_speed[1] - config.vy) < 0.1
+                              and np.abs(roll[tail]).max() < 0.15 and np.abs(pitch[tail]).max() < 0.15),
+        }
+    return result
