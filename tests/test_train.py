@@ -159,13 +159,18 @@ def test_same_seed_same_metrics(tmp_path, agent, optimiser):
 
 
 def test_bb_warm_start_then_arrl(tmp_path):
-    config = tiny(agent="td3", optimiser="cmaes", bb_warmstart_episodes=4, episodes_per_update=2)
+    config = tiny(agent="td3", optimiser="cmaes", bb_warmstart_episodes=4, episodes_per_update=2,
+                  optimiser_warmup_episodes=2)
     Trainer(config, tmp_path, show_progress=False).run()
     episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
     warm = [r for r in episodes if r["phase"] == "warmstart"]
     assert len(warm) == 4
     assert [int(r["episode"]) for r in told[:4]] == [1, 2, 3, 4]  # one tell per warm-start episode
-    assert all(int(r["episode"]) % 2 == 0 for r in told[4:])  # then every H = 2 episodes
+    # the agent's first 2 episodes hold the best theta' so far, untold; then a tell every H = 2
+    assert [int(r["episode"]) for r in told[4:7]] == [8, 10, 12]
+    best_so_far = min(told[:4], key=lambda r: float(r["fitness"]))
+    held = episodes[4]
+    assert float(held["theta_omega"]) == pytest.approx(float(best_so_far["theta_omega"]), rel=0.05)
 
 
 def _train_cmd(out, config_file, *extra):

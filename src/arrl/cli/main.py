@@ -5,10 +5,10 @@ from __future__ import annotations
 import os
 import sys
 
-from arrl.cli import biped, quadruped, robot, train, transition
+from arrl.cli import biped, demo, quadruped, robot, train, transition
 from arrl.cli.common import USAGE_ERROR, CliError, Parser
 
-COMMAND_MODULES = (robot, biped, train, transition, quadruped)
+COMMAND_MODULES = (robot, biped, transition, quadruped, train, demo)
 
 
 def build_parser() -> Parser:

@@ -34,6 +34,7 @@ class RLConfig:
     target_noise_clip: float = 0.5  # TD3
     policy_delay: int = 2  # TD3: actor update every N critic updates
     sac_alpha: float = 0.2  # SAC: fixed entropy coefficient
+    zero_init_residual: bool = True  # actor's output layer starts at zero: the first policy adds nothing to pi_theta'
     torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
     extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
 
@@ -83,4 +84,30 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
     elif cls.__name__ == "SAC":
         kwargs.update(ent_coef=config.sac_alpha)  # a float: fixed, not learned
     kwargs.update(config.extra)
-    return cls("MlpPolicy", env, **kwargs)
+    model = cls("MlpPolicy", env, **kwargs)
+    if config.zero_init_residual:
+        zero_actor_output(model)
+    return model
+
+
+def zero_actor_output(model) -> bool:
+    """Zero the actor's mean-action layer (TD3, SAC and look-alikes with ``actor.mu``).
+
+    A residual that starts at zero leaves the base controller in charge until the agent has
+    learnt something (residual policy learning); SB3's default init would add a random bias
+    that the hind-leg offsets integrate into a fall. Returns False where no ``mu`` exists.
+    """
+    import torch
+
+    actor = getattr(model, "actor", None)
+    mu = getattr(actor, "mu", None)
+    if mu is None:
+        return False
+    layers = [m for m in mu.modules() if isinstance(m, torch.nn.Linear)]
+    with torch.no_grad():
+        layers[-1].weight.zero_()
+        layers[-1].bias.zero_()
+    target = getattr(model, "actor_target", None)
+    if target is not None:
+        target.load_state_dict(actor.state_dict())
+    return True

@@ -26,6 +26,7 @@ class TrainConfig:
     residual_scale: float = 0.2  # ARRL: executed action = residual_scale * RL action + base controller
     episodes_per_update: int = 10  # H: training episodes per optimiser step (pure black-box: 1)
     optimiser_warmup_episodes: int = 1000  # episodes with the initial theta' before the optimiser's first ask
+    # (after a black-box warm start: episodes of the RL phase with the best theta' before it tells again)
     optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start)
     optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
     bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action, H = 1) before RL starts
@@ -55,7 +56,8 @@ class TrainConfig:
         if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0:
             raise ValueError("warm-up episode counts must be >= 0")
         if self.family == "bb":
-            self.episodes_per_update = 1  # SPEC: pure black-box tells after every episode
+            self.episodes_per_update = 1  # SPEC: pure black-box tells after every episode, from the first
+            self.optimiser_warmup_episodes = 0
         if self.family == "rl":
             self.residual_scale = 1.0  # the agent drives the joints alone
 
@@ -82,15 +84,18 @@ PRESETS = {
     # Sized for 30 minutes on 2 cores. At ~100 RL steps/s, 1.2e5 steps are ~120 episodes: with the
     # paper's H = 10 and 1000 warm-up episodes the optimiser would never act. Instead a pure
     # black-box warm start (zero RL action, one optimiser step per episode, at simulator speed,
-    # no gradient updates) tunes theta' first; then ARRL continues the same optimiser with H = 3.
+    # no gradient updates) tunes theta' first; the agent then starts from the best theta' found,
+    # and once its random-action warm-up is over (~100 short episodes) ARRL continues the same
+    # optimiser with H = 3.
     "quick": {
         "agent": "td3",
         "optimiser": "cmaes",
         "gait": "rose",
         "steps": 120_000,
         "episodes_per_update": 3,
-        "optimiser_warmup_episodes": 0,
-        "bb_warmstart_episodes": 150,
+        "optimiser_warmup_episodes": 100,
+        "optimiser_budget": 450,
+        "bb_warmstart_episodes": 300,
         "eval_every": 10_000,
         "checkpoint_every": 10_000,
         "rl": {"learning_starts": 5_000},

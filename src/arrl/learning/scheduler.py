@@ -53,6 +53,19 @@ class ThetaScheduler(gym.Wrapper):
         self._started = True
         self.env.unwrapped.set_theta(self.optimiser.ask())
 
+    def pause_optimiser(self, episodes: int, theta) -> None:
+        """Hold ``theta`` for the next ``episodes`` episodes, then resume asking and telling.
+
+        The optimiser's pending candidate stays pending, so each tell still scores the
+        theta' that was run.
+        """
+        if self.optimiser is None or episodes <= 0:
+            return
+        self._started = False
+        self._window = []
+        self.warmup_episodes = self.episodes + episodes
+        self.env.unwrapped.set_theta(theta)
+
     def reset(self, **kwargs):
         self._return, self._length = 0.0, 0
         return self.env.reset(**kwargs)

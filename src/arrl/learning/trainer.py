@@ -283,6 +283,10 @@ class Trainer:
             self._zero_action_episodes("warmstart", until=lambda: self.env.episodes >= target)
             self.counters.warmstart_done = True
             self.env.episodes_per_update = c.episodes_per_update  # ARRL proper from here on
+            # the agent starts from the best theta' found; its random-action warm-up must not
+            # spend the optimiser's budget: wait optimiser_warmup_episodes before telling again
+            self.env.pause_optimiser(c.optimiser_warmup_episodes, self.env.optimiser.recommend())
+            self.evaluate()  # the curve's first point: the warm start's theta' under the untrained agent
             self.checkpoint()
 
     def _learn(self) -> None:

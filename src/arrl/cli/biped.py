@@ -1,0 +1,115 @@
+"""``arrl gaits``, ``arrl rollout``, ``arrl gait-search``: the bipedal base controller and its gaits."""
+
+from __future__ import annotations
+
+import sys
+
+from arrl.cli.common import CliError, emit, positive_int, writable_path
+
+GAIT_CHOICES = ("line", "sine", "rose", "triangle", "none")
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("gaits", help="plot the foot paths of the four gaits (paper Fig. 4)")
+    p.add_argument("--out", required=True, help="output PNG file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_gaits)
+
+    p = subparsers.add_parser("rollout", help="evaluate the base controller alone (zero residual)")
+    p.add_argument("--gait", choices=GAIT_CHOICES, help="gait (default: the params file's, else sine)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--params", help="theta' parameter file (JSON: {\"gait\": ..., \"theta\": {...}})")
+    source.add_argument("--random", action="store_true", help="theta' drawn in its ranges from the seed")
+    p.add_argument("--episodes", type=positive_int, default=5)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--settle-sweep", action="store_true",
+                   help="one episode from each reset settle (1-10 ticks) instead of --episodes random resets")
+    p.add_argument("--video", help="MP4 of the first episode")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_rollout)
+
+    p = subparsers.add_parser("gait-search", help="black-box search of theta' for one gait, zero residual")
+    p.add_argument("--gait", choices=GAIT_CHOICES[:-1], required=True)
+    p.add_argument("--budget", type=positive_int, default=150, help="candidates (episodes each)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--optimiser", choices=("cmaes", "tbpsa", "bo"), default="cmaes")
+    p.add_argument("--fitness", choices=("return", "distance"), default="return")
+    p.add_argument("--fall-penalty", type=float, default=500.0)
+    p.add_argument("--episodes-per-candidate", type=positive_int, default=2,
+                   help="episodes per candidate, reset settles spread over the range")
+    p.add_argument("--sigma", type=float, default=0.2, help="initial step in the unit cube of the ranges")
+    p.add_argument("--finalists", type=positive_int, default=5, help="best candidates run again from every reset")
+    p.add_argument("--verify-episodes", type=positive_int, default=5, help="rollout episodes of the chosen theta'")
+    p.add_argument("--from", dest="start", help="parameter file whose theta' is the first candidate")
+    p.add_argument("--out", required=True, help="output parameter file (JSON)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_gait_search)
+
+
+def cmd_gaits(args) -> int:
+    out = writable_path(args.out, (".png",))
+    from arrl.experiments.gait_figure import plot_gaits
+
+    drawn = plot_gaits(out)
+    emit({"out": str(out), "gaits": drawn}, args.json, title="gait foot paths")
+    return 0
+
+
+def cmd_rollout(args) -> int:
+    video = str(writable_path(args.video, (".mp4",))) if args.video else None
+    from arrl.experiments.rollout import RolloutConfig, read_params_file, run_rollout
+
+    theta = None
+    gait = args.gait
+    if args.params:
+        file_gait, theta = read_params_file(args.params)
+        file_gait = file_gait or "none"
+        if gait is not None and gait != file_gait:
+            raise CliError(f"--gait {gait} disagrees with the params file's gait {file_gait}")
+        gait = file_gait
+    config = RolloutConfig(gait=gait or "sine", theta=None if theta is None else tuple(theta),
+                           random_theta=args.random, episodes=args.episodes, seed=args.seed,
+                           settle_sweep=args.settle_sweep, video=video)
+    result = run_rollout(config)
+    result.pop("config")
+    emit(result, args.json, title=f"rollout of the base controller ({result['gait']})")
+    return 0
+
+
+def cmd_gait_search(args) -> int:
+    out = writable_path(args.out, (".json",))
+    from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
+    from arrl.experiments.rollout import read_params_file, write_params_file
+
+    theta0 = None
+    if args.start:  # any gait's theta' that lies in this gait's ranges may start the search
+        from arrl.controllers.base_controller import as_theta
+
+        theta0 = tuple(as_theta(read_params_file(args.start)[1], args.gait))
+    config = GaitSearchConfig(gait=args.gait, budget=args.budget, seed=args.seed, optimiser=args.optimiser,
+                              fitness=args.fitness, fall_penalty=args.fall_penalty,
+                              episodes_per_candidate=args.episodes_per_candidate, theta0=theta0,
+                              finalists=args.finalists, verify_episodes=args.verify_episodes, sigma=args.sigma)
+
+    def progress(i, theta, fitness):
+        if not args.json:
+            print(f"\rcandidate {i + 1}/{config.budget}  fitness {fitness:9.2f}", end="", file=sys.stderr, flush=True)
+
+    result = run_gait_search(config, on_candidate=progress)
+    if not args.json:
+        print(file=sys.stderr)
+    command = (f"arrl gait-search --gait {config.gait} --budget {config.budget} --seed {config.seed} "
+               f"--optimiser {config.optimiser} --fitness {config.fitness} --fall-penalty {config.fall_penalty:g} "
+               f"--episodes-per-candidate {config.episodes_per_candidate} --finalists {config.finalists} --verify-episodes {config.verify_episodes} "
+               f"--sigma {config.sigma:g}"
+               + (f" --from {args.start}" if args.start else "") + f" --out {args.out}")
+    write_params_file(out, result["gait"], result["theta"], search={
+        "command": command, "optimiser": config.optimiser, "budget": config.budget, "seed": config.seed,
+        "fitness": config.fitness, "fall_penalty": config.fall_penalty, "fitness_of_chosen": result["fitness"],
+        "best_fitness": result["best_fitness"], "finalist_rank": result["finalist_rank"],
+        "candidates_without_fall": result["candidates_without_fall"]},
+        settle_sweep=result["settle_sweep"], rollout=result["rollout"])
+    result.pop("history")
+    result.pop("config")
+    emit({"out": str(out), **result}, args.json, title=f"gait search ({args.gait})")
+    return 0

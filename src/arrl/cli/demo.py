@@ -1,0 +1,37 @@
+"""``arrl demo``: the full multi-modal run, four legs to two and back."""
+
+from __future__ import annotations
+
+from arrl.cli.common import CliError, emit, writable_path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "demo", help="trot, stand up, walk on two legs, go back down, trot on",
+        description="Without --policy/--params: the shipped default theta' (assets/theta/sine.json).",
+    )
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--policy", metavar="RUN_DIR", help="a training run folder: its best policy and theta'")
+    source.add_argument("--params", metavar="FILE", help="a theta' JSON file: base controller alone")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--walk-seconds", type=float, default=20.0, help="bipedal walking, s at most")
+    p.add_argument("--video", help="MP4 of the whole run")
+    p.add_argument("--figure", help="timeline PNG (mode, height, pitch, x)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args) -> int:
+    video = writable_path(args.video, (".mp4",)) if args.video else None
+    figure = writable_path(args.figure, (".png",)) if args.figure else None
+    if args.walk_seconds <= 0:
+        raise CliError(f"--walk-seconds must be positive, got {args.walk_seconds}")
+    from arrl.experiments.demo import DemoConfig, run_demo
+
+    import sys
+
+    result = run_demo(DemoConfig(seed=args.seed, walk_seconds=args.walk_seconds), policy_run=args.policy,
+                      params_file=args.params, video=video, figure=figure,
+                      log=lambda line: print(f"demo: {line}", file=sys.stderr, flush=True))
+    emit(result, args.json, title="multi-modal demo")
+    return 0 if result["success"] else 1

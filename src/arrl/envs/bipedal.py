@@ -1,0 +1,292 @@
+"""Bipedal walking as a gymnasium env (paper section III-A, SPEC 3), ``arrl/BipedalWalk-v0``.
+
+State (14): roll, pitch, yaw; world angular velocity (3); FR, FL abduction, the four hips, RR, RL
+knee. Action (8, in [-1, 1]): the same eight joints (``hind_hips_only``: the first six, as the
+original code). ARRL executes a' = residual_scale * pi(s) + pi_theta'(s):
+  front joints: the policy adds k_a * a to the front increment of pi_theta' (its PD terms),
+      summed into the front reference angle (see :mod:`arrl.controllers.base_controller`);
+  hind joints: the policy moves an offset, offset += k_o * a clipped to +-0.6 rad, added to the
+      gait target of pi_theta'.
+Every target is clipped to a per-joint range inside the hard limits; reaching it costs cost_l.
+``base_controller=False`` is pure RL: no gait, no PD, residual_scale 1.
+
+Reward (paper eq. 3): r = height - 0.25 max|a_front| + distance - cost_l + 0.5, with distance the
+torso's x from the episode start paid every step (the original) and a the policy's action.
+Episodes end when |pitch - pitch_ref| > 0.65, the torso is below 0.2 m or physics diverges, and
+are truncated after 1000 steps (20 s; 10 ticks of 2 ms per step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import gymnasium as gym
+import numpy as np
+
+from arrl.controllers.base_controller import (
+    STATE_JOINT_INDEX,
+    STATE_JOINTS,
+    BaseController,
+    BaseControllerConfig,
+    as_theta,
+    theta_bounds,
+)
+from arrl.controllers.gaits import check_gait
+from arrl.robot.model import ModelOptions
+from arrl.robot.params import MINI_CHEETAH, RobotParams
+from arrl.robot.poses import biped_stance
+from arrl.sim.simulator import Simulator
+
+RESET_MODES = ("stance", "transition")
+OBSERVATION_NAMES = ("roll", "pitch", "yaw", "omega_x", "omega_y", "omega_z") + STATE_JOINTS
+MAX_ANGULAR_SPEED = 100.0  # rad/s, observation bound; only a diverging simulation gets there
+
+
+@dataclass(frozen=True)
+class BipedalWalkConfig:
+    """Every weight and limit of the bipedal walking task (defaults: the paper and the original)."""
+
+    gait: str | None = "sine"  # one of arrl.controllers.gaits.GAITS, or None / "none" (PD balance only)
+    theta: tuple[float, ...] | None = None  # initial theta' (THETA_NAMES order); None: the middle of its ranges
+    base_controller: bool = True  # False: pure RL (no gait, no PD; the agent drives all 8 joints)
+    residual_scale: float | None = None  # weight of the policy in a'; None: 0.2 with the base controller, else 1
+    hind_hips_only: bool = False  # 6-dim action without the hind knees (the original code)
+    front_action_gain: float = 0.4  # k_a, rad per unit action on a front joint
+    hind_offset_gain: float = 0.1  # k_o, rad per unit action added to a hind offset each step
+    hind_offset_limit: float = 0.6  # rad, bound of the hind offsets
+    height_weight: float = 1.0  # reward per m of torso height
+    front_action_weight: float = 0.25  # penalty per unit of max|a_front|
+    distance_weight: float = 1.0  # reward per m of torso x from the episode start, every step
+    limit_cost: float = 0.1  # cost_l when a target reaches its range
+    alive_bonus: float = 0.5  # per step
+    pitch_limit: float = 0.65  # rad, |pitch - pitch_ref| beyond it ends the episode
+    min_height: float = 0.2  # m, torso height below it ends the episode
+    max_steps: int = 1000  # truncation: 20 s at 50 Hz
+    policy_dt: float = 0.02  # s per env step (50 Hz; 10 ticks of 2 ms)
+    reset_mode: str = "stance"  # "stance": spawn in the bipedal stance; "transition": stand up from four legs
+    settle_ticks: tuple[int, int] = (1, 10)  # random settle after the spawn, ticks (inclusive bounds)
+    controller: BaseControllerConfig = BaseControllerConfig()  # stance and front-leg options of pi_theta'
+    params: RobotParams = MINI_CHEETAH  # the robot (a perturbed copy gives a perturbed robot)
+    model_options: ModelOptions = ModelOptions()  # timestep, integrator, position-mode PD gains
+
+    def __post_init__(self):
+        gait = check_gait(self.gait)
+        object.__setattr__(self, "gait", gait)
+        if self.reset_mode not in RESET_MODES:
+            raise ValueError(f"reset_mode must be one of {', '.join(RESET_MODES)}, got {self.reset_mode!r}")
+        if self.residual_scale is not None and not self.residual_scale >= 0:
+            raise ValueError(f"residual_scale must be >= 0, got {self.residual_scale}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        lo, hi = self.settle_ticks
+        if not 0 <= lo <= hi:
+            raise ValueError(f"settle_ticks must be 0 <= low <= high, got {self.settle_ticks}")
+        for name in ("pitch_limit", "policy_dt", "hind_offset_limit"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.theta is not None:
+            as_theta(self.theta, gait)
+
+    @property
+    def effective_residual_scale(self) -> float:
+        if self.residual_scale is not None:
+            return float(self.residual_scale)
+        return 0.2 if self.base_controller else 1.0
+
+
+class BipedalWalkEnv(gym.Env):
+    """The robot on its hind legs and sticks, walking forward under pi_theta' plus a residual policy.
+
+    Built from a :class:`BipedalWalkConfig`, or from its fields as keyword arguments
+    (``gym.make("arrl/BipedalWalk-v0", gait="rose", residual_scale=0.2)``).
+    ``set_theta`` gives the theta' of the episodes from the next reset on.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, config: BipedalWalkConfig | None = None, render_mode: str | None = None, **overrides):
+        config = replace(config or BipedalWalkConfig(), **overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.sim = Simulator(config.params, config.model_options)
+        self.ticks_per_step = max(1, self.sim.ticks(config.policy_dt))
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / (self.ticks_per_step * self.sim.dt))}
+        self._pose = biped_stance(config.controller.k, config.controller.knee, config.params)
+        self.gait = config.gait if config.base_controller else None
+        self.base_controller_on = config.base_controller
+        self.residual_scale = config.effective_residual_scale
+        if config.theta is not None:
+            theta = as_theta(config.theta, config.gait)
+        else:
+            low, high = theta_bounds(config.gait)
+            theta = (low + high) / 2
+        self._theta = theta
+        self.controller = BaseController(self.gait, None, config.controller, config.params, self.sim.dt)
+        n_action = 6 if config.hind_hips_only else 8
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_action,), np.float32)
+        # joints may overshoot their hard limits a little in contact: bound them with a margin
+        joint_bound = np.abs(config.params.joint_ranges[STATE_JOINT_INDEX]).max(axis=1) + 0.5
+        high = np.concatenate([[np.pi] * 3, [MAX_ANGULAR_SPEED] * 3, joint_bound]).astype(np.float32)
+        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
+        self._action = np.zeros(8)
+        self._hind_offset = np.zeros(4)
+        self._state = None
+        self._x_start = 0.0
+        self._steps = 0
+        self._renderer = None
+
+    # --- theta' -------------------------------------------------------------------------
+    @property
+    def theta(self) -> np.ndarray:
+        """theta' of the episodes from the next reset on (THETA_NAMES order)."""
+        return self._theta.copy()
+
+    def set_theta(self, theta) -> None:
+        """Use ``theta`` (array or {name: value}) from the next reset; ignored with the base controller off."""
+        self._theta = as_theta(theta, self.config.gait)
+
+    @property
+    def pitch_ref(self) -> float:
+        return self.controller.pitch_ref
+
+    @property
+    def hind_offset(self) -> np.ndarray:
+        """The policy's hind offsets (RR_hip, RL_hip, RR_knee, RL_knee), rad."""
+        return self._hind_offset.copy()
+
+    # --- gymnasium API ------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """New episode. ``options={"settle_ticks": n}`` fixes the stance reset's settle instead of drawing it;
+        ``options={"from_current_state": True}`` starts walking from wherever the simulator is (the robot
+        just stood up on it, as in the multi-modal demo) without respawning."""
+        super().reset(seed=seed)
+        options = options or {}
+        settle = options.get("settle_ticks")
+        if options.get("from_current_state"):
+            self.sim.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+            info = {}
+        elif self.config.reset_mode == "transition":
+            info = self._stand_up_from_quadruped()
+        else:
+            info = self._spawn_in_stance(settle)
+        self._state = self.sim.state()
+        self.controller.set_theta(self._theta if self.base_controller_on else np.zeros_like(self._theta))
+        self.controller.reset(pitch_ref=self._state.pitch)  # the pitch when the stand-up just finished
+        self._hind_offset[:] = 0.0
+        self._x_start = float(self._state.base_pos[0])
+        self._steps = 0
+        return self._observation(), {"pitch_ref": self.controller.pitch_ref, "x": self._x_start, **info}
+
+    def _spawn_in_stance(self, settle: int | None = None) -> dict:
+        pose = self._pose
+        self.sim.reset(pose.q, pose.base_pos, pose.base_quat)
+        self.sim.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+        lo, hi = self.config.settle_ticks
+        settle = int(self.np_random.integers(lo, hi + 1)) if settle is None else int(settle)
+        if settle < 0:
+            raise ValueError(f"settle_ticks must be >= 0, got {settle}")
+        if settle:
+            self.sim.step(settle)
+        return {"settle_ticks": settle}
+
+    def _stand_up_from_quadruped(self) -> dict:
+        """Settle on four legs from a perturbed start, then the quadruped -> bipedal transition (SPEC 4)."""
+        from arrl.modes.transition import stand_up
+
+        result = stand_up(self.sim, rng=self.np_random)
+        self.sim.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+        self.sim.command(result.final_targets)
+        return {"transition_success": result.success, "transition_duration": result.duration}
+
+    def step(self, action):
+        c = self.config
+        a = self._action
+        a[: self.action_space.shape[0]] = np.asarray(action, float).reshape(-1)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+        scale = self.residual_scale
+        front_residual = scale * c.front_action_gain * a[:4]
+        offset = self._hind_offset + scale * c.hind_offset_gain * a[4:]
+        self._hind_offset = np.minimum(np.maximum(offset, -c.hind_offset_limit), c.hind_offset_limit)
+        targets = self.controller.step(self._state, self.ticks_per_step, front_residual, self._hind_offset)
+        self.sim.step_ctrl_sequence(self.sim.position_targets_to_ctrl(targets))
+        self._steps += 1
+        state = self._state = self.sim.state()
+
+        x = float(state.base_pos[0])
+        distance = x - self._x_start
+        terms = {
+            "height": c.height_weight * state.height,
+            "front_action": -c.front_action_weight * float(np.abs(a[:4]).max()),
+            "distance": c.distance_weight * distance,
+            "cost_l": -c.limit_cost * self.controller.limit_hit,
+            "alive": c.alive_bonus,
+        }
+        reward = float(sum(terms.values()))
+        pitch_error = state.pitch - self.controller.pitch_ref
+        terminated = bool(abs(pitch_error) > c.pitch_limit or state.height < c.min_height or not state.finite)
+        truncated = self._steps >= c.max_steps and not terminated
+        info = {
+            "reward_terms": terms,
+            "distance": distance,
+            "x": x,
+            "height": state.height,
+            "pitch_error": pitch_error,
+            "limit_hit": self.controller.limit_hit,
+            "fallen": state.fallen,
+            "finite": state.finite,
+            "steps": self._steps,
+        }
+        return self._observation(), reward, terminated, truncated, info
+
+    def graceful_stop(self, seconds: float = 2.0, on_step=None) -> np.ndarray:
+        """SPEC 4: bring walking to rest before the robot goes back onto four legs.
+
+        Over ``seconds`` the gait's swing, the policy's hind offsets and the PD balance terms
+        fade linearly to zero (targets blend from pi_theta' toward the stance), the residual is
+        off. Returns the last joint targets (12,), to hand to the bipedal -> quadruped transition.
+        ``on_step`` is called after every policy step (video frames).
+        """
+        if not seconds > 0:
+            raise ValueError(f"seconds must be positive, got {seconds}")
+        stance = self.controller.stance_targets()
+        n_steps = max(1, int(round(seconds / (self.ticks_per_step * self.sim.dt))))
+        targets = stance[None]
+        for k in range(n_steps):
+            weight = 1.0 - (k + 1) / n_steps  # of everything walking adds to the stance
+            walking = self.controller.step(self._state, self.ticks_per_step, None, self._hind_offset)
+            targets = stance + weight * (walking - stance)
+            self.sim.step_ctrl_sequence(self.sim.position_targets_to_ctrl(targets))
+            self._state = self.sim.state()
+            if on_step is not None:
+                on_step()
+        return targets[-1].copy()
+
+    def _observation(self) -> np.ndarray:
+        s = self._state
+        obs = np.concatenate([s.rpy, s.omega_world, s.q[STATE_JOINT_INDEX]]).astype(np.float32)
+        if not np.isfinite(obs).all():
+            obs = np.nan_to_num(obs, nan=0.0)
+        space = self.observation_space
+        return np.minimum(np.maximum(obs, space.low, out=obs), space.high, out=obs)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from arrl.sim.render import Renderer
+
+            self._renderer = Renderer(self.sim.model)
+        return self._renderer.frame(self.sim.data)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # GL contexts do not pickle; a copy renders with a new one
+        return state
+

@@ -1,0 +1,178 @@
+"""Episodes of the base controller pi_theta' alone (zero residual), and the theta' parameter file.
+
+Parameter file (JSON), as ``arrl gait-search`` writes it and ``arrl rollout --params`` reads it::
+
+    {"gait": "sine",
+     "theta": {"A_over_omega": 0.48, "omega": 13.5, "Kpp": 0.02, "Kdp": 0.002,
+               "Kpy": 0.0, "Kdy": 0.0, "dx": 0.046},
+     ...}
+
+``gait`` is one of line, sine, rose, triangle (or none); ``theta`` names every entry of
+:data:`~arrl.controllers.base_controller.THETA_NAMES` once, within the gait's ranges. Other
+top-level keys (how the file was made, its rollout figures) are kept for people and ignored.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from arrl.controllers.base_controller import as_theta, random_theta, theta_bounds, theta_dict
+from arrl.controllers.gaits import check_gait
+from arrl.envs.bipedal import BipedalWalkEnv
+
+
+def read_params_file(path: str | Path) -> tuple[str | None, np.ndarray]:
+    """(gait, theta') from a parameter file; ValueError naming the file and the problem."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"params file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ValueError(f"cannot read params file {str(path)!r}: {error}") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"params file {str(path)!r} is not JSON: {error}") from None
+    if not isinstance(data, dict) or "gait" not in data or not isinstance(data.get("theta"), dict):
+        raise ValueError(f"params file {str(path)!r} must be an object with 'gait' and a 'theta' object")
+    try:
+        gait = check_gait(data["gait"])
+        return gait, as_theta(data["theta"], gait)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"params file {str(path)!r}: {error}") from None
+
+
+def write_params_file(path: str | Path, gait: str | None, theta, **extra) -> Path:
+    """Write a parameter file; ``extra`` keys (e.g. the command, the figures) go beside gait and theta."""
+    path = Path(path)
+    body = {"gait": gait or "none", "theta": theta_dict(as_theta(theta, gait)), **extra}
+    path.write_text(json.dumps(body, indent=2) + "\n")
+    return path
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """Options of ``arrl rollout``."""
+
+    gait: str | None = "sine"  # gait of the base controller
+    theta: tuple[float, ...] | None = None  # theta' (THETA_NAMES order); None: the middle of its ranges
+    random_theta: bool = False  # draw theta' uniformly in its ranges from the seed instead
+    episodes: int = 5  # episodes, reset seeds seed, seed + 1, ...
+    seed: int = 0
+    settle_sweep: bool = False  # instead: one episode per settle tick count of the env's reset range
+    video: str | None = None  # MP4 of the first episode, or None
+    env_kwargs: dict = field(default_factory=dict)  # further BipedalWalkEnv arguments
+
+    def __post_init__(self):
+        object.__setattr__(self, "gait", check_gait(self.gait))
+        if self.episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {self.episodes}")
+        if self.theta is not None:
+            if self.random_theta:
+                raise ValueError("give theta or random_theta, not both")
+            as_theta(self.theta, self.gait)
+
+    def resolved_theta(self) -> np.ndarray:
+        if self.random_theta:
+            return random_theta(self.gait, np.random.default_rng(self.seed))
+        if self.theta is not None:
+            return as_theta(self.theta, self.gait)
+        low, high = theta_bounds(self.gait)
+        return (low + high) / 2
+
+
+def run_episode(env, seed: int, settle_ticks: int | None = None, on_step=None) -> dict:
+    """One episode of the base controller alone (zero residual): return, distance, steps, fall, reward terms."""
+    options = None if settle_ticks is None else {"settle_ticks": settle_ticks}
+    env.reset(seed=seed, options=options)
+    zero = np.zeros(env.action_space.shape, env.action_space.dtype)
+    total, steps, terms = 0.0, 0, {}
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, reward, terminated, truncated, info = env.step(zero)
+        total += reward
+        steps += 1
+        for name, value in info["reward_terms"].items():
+            terms[name] = terms.get(name, 0.0) + value
+        if on_step is not None:
+            on_step(env, info)
+    return {"return": total, "distance": info["distance"], "steps": steps, "fell": bool(terminated), "terms": terms}
+
+
+def summarise(episodes: list[dict]) -> dict:
+    """Mean and spread over episodes from :func:`run_episode`."""
+    returns = [e["return"] for e in episodes]
+    distances = [e["distance"] for e in episodes]
+    steps = [e["steps"] for e in episodes]
+    return {
+        "episodes": len(episodes),
+        "mean_return": float(np.mean(returns)),
+        "std_return": float(np.std(returns)),
+        "mean_distance": float(np.mean(distances)),
+        "std_distance": float(np.std(distances)),
+        "mean_steps": float(np.mean(steps)),
+        "min_steps": int(np.min(steps)),
+        "falls": int(sum(e["fell"] for e in episodes)),
+        "reward_terms": {name: float(np.mean([e["terms"][name] for e in episodes])) for name in episodes[0]["terms"]},
+        "returns": returns,
+        "distances": distances,
+        "steps": steps,
+    }
+
+
+def settle_range(env) -> range:
+    lo, hi = env.config.settle_ticks
+    return range(lo, hi + 1)
+
+
+class _FirstEpisodeFilm:
+    """Films the first episode at about 25 frames per simulated second."""
+
+    def __init__(self, path: str, env):
+        from arrl.sim.render import Renderer, VideoWriter
+
+        self.every = max(1, round(env.metadata["render_fps"] / 25))
+        self._renderer = Renderer(env.sim.model)
+        self._writer = VideoWriter(path, fps=round(env.metadata["render_fps"] / self.every))
+
+    def __call__(self, env, info) -> None:
+        if info["steps"] % self.every == 0:
+            self._writer.append(self._renderer.frame(env.sim.data))
+
+    def close(self) -> None:
+        self._writer.close()
+        self._renderer.close()
+
+
+def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
+    """Evaluate pi_theta' alone (zero residual) and summarise returns, distances, steps and reward terms."""
+    theta = config.resolved_theta()
+    env = BipedalWalkEnv(gait=config.gait, theta=tuple(theta), **config.env_kwargs)
+    if config.settle_sweep:
+        resets = [(config.seed, n) for n in settle_range(env)]
+    else:
+        resets = [(config.seed + i, None) for i in range(config.episodes)]
+    film = _FirstEpisodeFilm(config.video, env) if config.video else None
+    try:
+        episodes = [run_episode(env, seed, settle, film if (film and i == 0) else None)
+                    for i, (seed, settle) in enumerate(resets)]
+    finally:
+        if film:
+            film.close()
+        env.close()
+    return {
+        "gait": config.gait or "none",
+        "theta": theta_dict(theta),
+        "seed": config.seed,
+        "resets": "one per settle tick count" if config.settle_sweep else "seeds seed, seed + 1, ...",
+        "seconds_per_step": env.ticks_per_step * env.sim.dt,
+        **summarise(episodes),
+        "video": config.video,
+        "config": {k: v for k, v in asdict(config).items() if k != "theta"},
+    }
+
+
+__all__ = ["RolloutConfig", "run_rollout", "run_episode", "summarise", "read_params_file", "write_params_file"]

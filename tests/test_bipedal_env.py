@@ -1,0 +1,210 @@
+"""The bipedal env: gymnasium API, determinism, the standing score, residual semantics, reward and termination."""
+
+import importlib.util
+import pickle
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import arrl.envs  # noqa: F401  (registers the env)
+from arrl.controllers.base_controller import BaseControllerConfig, THETA_NAMES
+from arrl.envs.bipedal import OBSERVATION_NAMES, BipedalWalkEnv
+from arrl.robot.params import JOINT_NAMES
+
+PD_ONLY = (0.0, 0.0, 0.02, 0.002, 0.0, 0.0, 0.0)
+SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # SPEC 9's walking Sine gait
+
+
+def test_env_checker_passes_through_the_registry():
+    env = gym.make("arrl/BipedalWalk-v0", gait="sine", theta=SINE)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == (14,) and env.action_space.shape == (8,)
+    assert len(OBSERVATION_NAMES) == 14
+    env.close()
+
+
+def test_same_seed_and_actions_give_identical_episodes():
+    def run():
+        env = BipedalWalkEnv(gait="rose", theta=SINE)
+        rng = np.random.default_rng(7)
+        obs, _ = env.reset(seed=3)
+        trace = [obs]
+        rewards = []
+        for _ in range(60):
+            obs, reward, *_ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+            trace.append(obs)
+            rewards.append(reward)
+        return np.array(trace), np.array(rewards)
+
+    (obs_a, rew_a), (obs_b, rew_b) = run(), run()
+    np.testing.assert_array_equal(obs_a, obs_b)
+    np.testing.assert_array_equal(rew_a, rew_b)
+
+
+def test_reset_seed_draws_the_settle():
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY)
+    first = [env.reset(seed=s)[0] for s in range(6)]
+    again = [env.reset(seed=s)[0] for s in range(6)]
+    np.testing.assert_array_equal(first, again)
+    assert len({o.tobytes() for o in first}) > 1  # different seeds, different settles
+
+
+def test_reset_option_fixes_the_settle():
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY)
+    _, info = env.reset(seed=0, options={"settle_ticks": 7})
+    assert info["settle_ticks"] == 7 and env.sim.time == pytest.approx(7 * env.sim.dt)
+    assert env.reset(seed=0)[1]["settle_ticks"] in range(1, 11)
+
+
+def test_standing_still_scores_about_1000_per_1000_steps():
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY)
+    env.reset(seed=0)
+    total, steps = 0.0, 0
+    truncated = terminated = False
+    while not (terminated or truncated):
+        _, reward, terminated, truncated, info = env.step(np.zeros(8))
+        total += reward
+        steps += 1
+    print(f"standing still: return {total:.1f} over {steps} steps")
+    assert steps == 1000 and truncated and not terminated
+    assert 1000 < total < 1100  # 0.55 m height + 0.5 alive per step
+    assert abs(info["distance"]) < 0.02 and not info["fallen"]
+
+
+def test_reward_is_the_sum_of_its_terms_per_eq3():
+    env = BipedalWalkEnv(gait="sine", theta=SINE)
+    env.reset(seed=0)
+    action = np.array([0.5, -0.3, 0.1, 0.0, 0.2, 0.2, 0.0, 0.0], np.float32)
+    _, reward, _, _, info = env.step(action)
+    terms = info["reward_terms"]
+    assert set(terms) == {"height", "front_action", "distance", "cost_l", "alive"}
+    assert reward == pytest.approx(sum(terms.values()))
+    assert terms["front_action"] == pytest.approx(-0.25 * 0.5)
+    assert terms["height"] == pytest.approx(info["height"]) and terms["alive"] == 0.5
+    assert terms["distance"] == pytest.approx(info["distance"])
+    assert info["x"] - info["distance"] == pytest.approx(env.unwrapped._x_start)
+
+
+def test_reaching_a_target_range_costs_cost_l():
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY, residual_scale=1.0)
+    env.reset(seed=0)
+    hit = []
+    for _ in range(10):  # +0.4 rad a step on the FR abduction: past its range's top (0.8) in 3 steps
+        _, _, _, _, info = env.step(np.array([1, 0, 0, 0, 0, 0, 0, 0], np.float32))
+        hit.append(info["reward_terms"]["cost_l"])
+    assert hit[0] == 0.0 and hit[-1] == pytest.approx(-0.1)
+
+
+def test_residual_semantics_front_increment_and_hind_offset():
+    env = BipedalWalkEnv(gait=None, theta=(0.0,) * 7)  # no PD: only the policy moves the arms
+    env.reset(seed=0)
+    sim = env.sim
+    rest = env.controller.stance_targets()
+    env.step(np.array([0, 0, 1, 0, 0, 0, 0, 0], np.float32))
+    q_des = sim.data.ctrl[:12] / sim.options.default_kp  # ctrl = kp q_des (qd_des = 0, no feed-forward)
+    assert q_des[JOINT_NAMES.index("FR_hip")] - rest[JOINT_NAMES.index("FR_hip")] == pytest.approx(0.2 * 0.4)
+    for _ in range(9):
+        env.step(np.array([0, 0, 0, 0, 1, 0, 0, 0], np.float32))
+    assert env.hind_offset == pytest.approx([0.2 * 0.1 * 9, 0, 0, 0])
+    for _ in range(40):
+        env.step(np.array([0, 0, 0, 0, 1, 0, 0, 0], np.float32))
+    assert env.hind_offset[0] == pytest.approx(0.6)  # clipped
+    q_des = sim.data.ctrl[:12] / sim.options.default_kp
+    assert q_des[JOINT_NAMES.index("RR_hip")] == pytest.approx(rest[JOINT_NAMES.index("RR_hip")] + 0.6)
+
+
+def test_pure_rl_turns_the_base_controller_off():
+    env = BipedalWalkEnv(gait="sine", theta=SINE, base_controller=False)
+    assert env.residual_scale == 1.0 and env.gait is None and not env.base_controller_on
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.controller.theta, np.zeros(len(THETA_NAMES)))
+    assert BipedalWalkEnv(gait="sine").residual_scale == 0.2
+
+
+def test_hind_hips_only_has_six_actions():
+    env = BipedalWalkEnv(gait="sine", theta=SINE, hind_hips_only=True)
+    assert env.action_space.shape == (6,)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(np.ones(6, np.float32))
+    assert env.hind_offset[2:] == pytest.approx([0.0, 0.0])  # knees untouched
+
+
+def test_set_theta_applies_from_the_next_reset():
+    env = BipedalWalkEnv(gait="sine", theta=SINE)
+    env.reset(seed=0)
+    new = np.array([1.0, 10.0, 0.05, 0.0, 0.0, 0.0, 0.02])
+    env.set_theta(new)
+    np.testing.assert_array_equal(env.theta, new)
+    np.testing.assert_allclose(env.controller.theta, SINE)  # the running episode keeps its theta'
+    env.reset(seed=0)
+    np.testing.assert_allclose(env.controller.theta, new)
+    with pytest.raises(ValueError):
+        env.set_theta([0.0] * 6)
+
+
+def test_episode_ends_when_pitch_leaves_its_band():
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY, pitch_limit=0.05, residual_scale=1.0)
+    env.reset(seed=0)
+    for step in range(200):  # bend both hind hips forward: the torso tips
+        _, _, terminated, truncated, info = env.step(np.array([0, 0, 0, 0, 1, 1, 0, 0], np.float32))
+        if terminated:
+            break
+    assert terminated and not truncated and abs(info["pitch_error"]) > 0.05
+
+
+def test_bad_configuration_is_refused():
+    with pytest.raises(ValueError, match="unknown gait"):
+        BipedalWalkEnv(gait="hop")
+    with pytest.raises(ValueError, match="reset_mode"):
+        BipedalWalkEnv(reset_mode="teleport")
+    with pytest.raises(ValueError, match="out of range"):
+        BipedalWalkEnv(gait="triangle", theta=SINE)
+    with pytest.raises(ValueError, match="front_reference"):
+        BipedalWalkEnv(controller=BaseControllerConfig(front_reference="guess"))
+
+
+def test_pickled_env_continues_identically():
+    env = BipedalWalkEnv(gait="sine", theta=SINE)
+    env.reset(seed=1)
+    for _ in range(30):
+        env.step(np.zeros(8))
+    copy = pickle.loads(pickle.dumps(env))
+    a = [env.step(np.full(8, 0.1))[:2] for _ in range(20)]
+    b = [copy.step(np.full(8, 0.1))[:2] for _ in range(20)]
+    for (obs_a, r_a), (obs_b, r_b) in zip(a, b):
+        np.testing.assert_array_equal(obs_a, obs_b)
+        assert r_a == r_b
+
+
+def test_transition_reset_stands_up_or_says_it_cannot():
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY, reset_mode="transition")
+    try:
+        obs, info = env.reset(seed=0)
+    except NotImplementedError as error:
+        assert "transition" in str(error)
+        return
+    assert obs[1] == pytest.approx(info["pitch_ref"], abs=1e-6)
+    _, _, terminated, _, _ = env.step(np.zeros(8))
+    assert not terminated
+
+
+def test_env_benchmark_reports_a_ratio():
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_env.py"
+    spec = importlib.util.spec_from_file_location("bench_env", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    result = bench.run(steps=100, repeats=1)
+    assert result["env_steps_per_s"] > 0 and result["raw_ticks_per_s"] > 0
+    assert result["ratio"] > 0 and result["ticks_per_step"] == 10
+
+
+def test_rgb_array_render():
+    env = BipedalWalkEnv(gait="sine", theta=SINE, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    assert frame.shape == (480, 640, 3) and frame.std() > 0

@@ -1,0 +1,48 @@
+"""The full multi-modal run: trot, stop, stand up, walk on two legs, go back down, trot on."""
+
+import json
+
+import pytest
+
+from arrl.experiments.demo import DEFAULT_PARAMS, DemoConfig, MODES, run_demo
+
+
+def test_shipped_default_was_made_by_a_project_command():
+    saved = json.loads(DEFAULT_PARAMS.read_text())
+    assert saved["search"]["command"].startswith("arrl gait-search")
+    assert saved["rollout"]["falls"] == 0
+
+
+def test_demo_completes_every_phase_in_at_least_4_of_5_seeds():
+    results = [run_demo(DemoConfig(seed=seed)) for seed in range(5)]
+    for result in results:
+        print({name: phase["success"] for name, phase in result["phases"].items()})
+    assert sum(r["success"] for r in results) >= 4
+    for result in results:
+        assert list(result["phases"]) == list(MODES)
+        assert result["phases"]["trot"]["distance"] >= 1.0
+        assert result["phases"]["walk"]["seconds"] == pytest.approx(20.0) or not result["success"]
+
+
+def test_demo_writes_its_timeline_figure(tmp_path):
+    figure = tmp_path / "timeline.png"
+    result = run_demo(DemoConfig(seed=0, walk_seconds=2.0), figure=figure)
+    assert result["phases"]["walk"]["seconds"] == pytest.approx(2.0)
+    assert figure.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_demo_video(tmp_path):
+    video = tmp_path / "demo.mp4"
+    run_demo(DemoConfig(seed=0, walk_seconds=2.0, trot_on_seconds=1.0), video=video)
+    assert video.stat().st_size > 50_000
+
+
+def test_cli_demo_refuses_bad_arguments(capsys, tmp_path):
+    from arrl.cli.main import main
+
+    assert main(["demo", "--video", str(tmp_path / "x.avi")]) == 2
+    assert main(["demo", "--params", str(tmp_path / "missing.json")]) == 2
+    assert main(["demo", "--walk-seconds", "-1"]) == 2
+    err = capsys.readouterr().err
+    assert all(line.startswith("arrl: error:") for line in err.strip().splitlines())

@@ -1,0 +1,126 @@
+"""Base-controller rollouts, the theta' parameter file, the gait search, and the shipped theta' walking."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arrl.cli.main import main
+from arrl.controllers.base_controller import THETA_NAMES
+from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search, spread_settles
+from arrl.experiments.rollout import RolloutConfig, read_params_file, run_rollout, write_params_file
+
+THETA_DIR = Path(__file__).resolve().parents[1] / "assets" / "theta"
+SINE = dict(zip(THETA_NAMES, (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)))
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize("gait", ["sine", "rose", "triangle"])
+def test_shipped_theta_walks_forward_from_every_reset(gait, capsys):
+    code, out, _ = run_cli(capsys, "rollout", "--params", str(THETA_DIR / f"{gait}.json"), "--settle-sweep", "--json")
+    assert code == 0
+    result = json.loads(out)
+    print(f"{gait}: return {result['mean_return']:.1f}, distance {result['mean_distance']:.3f} m "
+          f"(min {min(result['distances']):.3f}), steps {result['steps']}")
+    assert result["gait"] == gait and result["episodes"] == 10 and result["falls"] == 0
+    assert result["steps"] == [1000] * 10  # 20 s from each of the 10 reset settles
+    assert min(result["distances"]) > 0.1
+
+
+def test_params_file_round_trip_and_extra_keys(tmp_path):
+    path = write_params_file(tmp_path / "p.json", "sine", SINE, search={"command": "arrl gait-search ..."})
+    gait, theta = read_params_file(path)
+    assert gait == "sine"
+    np.testing.assert_allclose(theta, list(SINE.values()))
+    assert json.loads(path.read_text())["search"]["command"].startswith("arrl")
+
+
+@pytest.mark.parametrize("body, message", [
+    ("not json", "not JSON"),
+    ('{"theta": {}}', "'gait'"),
+    ('{"gait": "hop", "theta": {}}', "unknown gait"),
+    ('{"gait": "sine", "theta": {"omega": 1}}', "missing"),
+    ('{"gait": "sine", "theta": ' + json.dumps({**SINE, "Kpp": 0.5}) + "}", "out of range"),
+    ('{"gait": "sine", "theta": ' + json.dumps({**SINE, "omega": "fast"}) + "}", "must be 7 numbers"),
+])
+def test_bad_params_file_is_one_line_exit_2(tmp_path, capsys, body, message):
+    path = tmp_path / "bad.json"
+    path.write_text(body)
+    code, _, err = run_cli(capsys, "rollout", "--params", str(path), "--episodes", "1")
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(ValueError, match=message):
+        read_params_file(path)
+
+
+def test_rollout_cli_argument_errors(tmp_path, capsys):
+    assert run_cli(capsys, "rollout", "--params", str(tmp_path / "none.json"))[0] == 2
+    assert run_cli(capsys, "rollout", "--gait", "sine", "--episodes", "0")[0] == 2
+    assert run_cli(capsys, "rollout", "--random", "--params", "x.json")[0] == 2
+    path = write_params_file(tmp_path / "p.json", "sine", SINE)
+    code, _, err = run_cli(capsys, "rollout", "--gait", "rose", "--params", str(path))
+    assert code == 2 and "disagrees" in err
+    assert run_cli(capsys, "rollout", "--video", str(tmp_path / "v.gif"))[0] == 2
+
+
+def test_rollout_reports_the_reward_terms_and_is_deterministic():
+    config = RolloutConfig(gait="sine", theta=tuple(SINE.values()), episodes=2, seed=4, env_kwargs={"max_steps": 100})
+    first, second = run_rollout(config), run_rollout(config)
+    assert first["returns"] == second["returns"] and first["distances"] == second["distances"]
+    assert first["steps"] == [100, 100] and first["falls"] == 0
+    assert sum(first["reward_terms"].values()) == pytest.approx(first["mean_return"])
+    assert first["mean_return"] == pytest.approx(np.mean(first["returns"]))
+
+
+def test_settle_sweep_runs_one_episode_per_reset_settle():
+    result = run_rollout(RolloutConfig(gait="sine", theta=tuple(SINE.values()), settle_sweep=True,
+                                       env_kwargs={"max_steps": 3, "settle_ticks": (2, 5)}))
+    assert result["episodes"] == 4 and result["steps"] == [3] * 4
+    assert len(set(result["returns"])) > 1
+
+
+def test_search_spreads_its_resets_over_the_settle_range():
+    assert spread_settles(range(1, 11), 2) == [1, 10]
+    assert spread_settles(range(1, 11), 3) == [1, 6, 10]
+    assert spread_settles(range(1, 11), 30) == list(range(1, 11))
+
+
+def test_random_theta_rollout_uses_the_seed():
+    a = run_rollout(RolloutConfig(gait="rose", random_theta=True, episodes=1, seed=1, env_kwargs={"max_steps": 5}))
+    b = run_rollout(RolloutConfig(gait="rose", random_theta=True, episodes=1, seed=2, env_kwargs={"max_steps": 5}))
+    assert a["theta"] != b["theta"]
+    with pytest.raises(ValueError, match="not both"):
+        RolloutConfig(theta=tuple(SINE.values()), random_theta=True)
+
+
+def test_rollout_video_is_written(tmp_path):
+    out = tmp_path / "walk.mp4"
+    run_rollout(RolloutConfig(gait="sine", theta=tuple(SINE.values()), episodes=1, video=str(out),
+                              env_kwargs={"max_steps": 20}))
+    assert out.stat().st_size > 1000
+
+
+def test_gait_search_improves_on_nothing_and_is_deterministic():
+    config = GaitSearchConfig(gait="sine", budget=4, seed=3, finalists=2, verify_episodes=1,
+                              env_kwargs={"max_steps": 50})
+    first, second = run_gait_search(config), run_gait_search(config)
+    assert first["theta"] == second["theta"] and first["best_fitness"] == second["best_fitness"]
+    assert first["best_fitness"] == min(h["fitness"] for h in first["history"])
+    assert first["candidates"] == 4 and first["rollout"]["episodes"] == 1 and first["finalist_rank"] in (0, 1)
+
+
+def test_gait_search_cli_writes_a_params_file_with_its_command(tmp_path, capsys):
+    out = tmp_path / "found.json"
+    code, _, _ = run_cli(capsys, "gait-search", "--gait", "rose", "--budget", "2", "--seed", "1",
+                         "--finalists", "1", "--verify-episodes", "1", "--out", str(out), "--json")
+    assert code == 0
+    body = json.loads(out.read_text())
+    assert body["search"]["command"].startswith("arrl gait-search --gait rose --budget 2 --seed 1")
+    assert read_params_file(out)[0] == "rose"
+    assert run_cli(capsys, "gait-search", "--gait", "none", "--out", str(out))[0] == 2
+    assert run_cli(capsys, "gait-search", "--gait", "sine", "--out", str(tmp_path / "x.txt"))[0] == 2
