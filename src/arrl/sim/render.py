@@ -1,6 +1,7 @@
 """Headless rendering of a simulator: stills and MP4 videos.
 
-Uses EGL when no GL backend is chosen (works on these machines), falling back to OSMesa.
+``import arrl`` picks EGL when no GL backend is chosen (works on these machines); OSMesa is the
+fallback (``MUJOCO_GL=osmesa``, Debian ``libosmesa6``).
 """
 
 from __future__ import annotations
@@ -8,11 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-if "MUJOCO_GL" not in os.environ:  # must be set before mujoco creates a context
-    os.environ["MUJOCO_GL"] = "egl"
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
 DEFAULT_SIZE = (640, 480)
 
