@@ -82,6 +82,9 @@ def train_and_report(config: TrainConfig, out: str | Path, resume: bool = False,
 
         _, env, policy = load_best(out)
         video = Path(out) / "best.mp4"
-        record_video(env, policy, video, config.video_seconds, seed=config.seed)
-        summary["video"] = str(video)
+        try:
+            record_video(env, policy, video, config.video_seconds, seed=config.seed)
+            summary["video"] = str(video)
+        except RuntimeError as error:  # no GL here: the trained run is complete without its video
+            summary["video_error"] = str(error)
     return summary

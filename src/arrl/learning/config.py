@@ -29,7 +29,8 @@ class TrainConfig:
     # (after a black-box warm start: episodes of the RL phase with the best theta' before it tells again)
     optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start)
     optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
-    bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action, H = 1) before RL starts
+    bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action) before RL starts
+    bb_warmstart_episodes_per_update: int = 1  # H of the warm start: episodes (resets) scored per theta'
     eval_every: int = 10_000  # env steps between evaluations
     eval_episodes: int = 5  # deterministic episodes per evaluation
     checkpoint_every: int = 10_000  # env steps between checkpoints (rounded to evaluation points)
@@ -50,11 +51,14 @@ class TrainConfig:
 
         if self.gait not in GAITS:
             raise ValueError(f"unknown gait {self.gait!r}; choose from {', '.join(GAITS)}")
-        for name in ("steps", "episodes_per_update", "eval_every", "eval_episodes", "checkpoint_every"):
+        for name in ("steps", "episodes_per_update", "bb_warmstart_episodes_per_update", "eval_every",
+                     "eval_episodes", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0:
             raise ValueError("warm-up episode counts must be >= 0")
+        if self.family != "arrl":
+            self.bb_warmstart_episodes = 0  # a black-box warm start only makes sense before ARRL
         if self.family == "bb":
             self.episodes_per_update = 1  # SPEC: pure black-box tells after every episode, from the first
             self.optimiser_warmup_episodes = 0
@@ -72,7 +76,7 @@ class TrainConfig:
         if self.optimiser_budget is not None:
             return int(self.optimiser_budget)
         main = max(self.steps // EPISODE_STEPS // self.episodes_per_update, 1)
-        return main + self.bb_warmstart_episodes
+        return main + -(-self.bb_warmstart_episodes // self.bb_warmstart_episodes_per_update)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -84,8 +88,8 @@ PRESETS = {
     # Sized for 30 minutes on 2 cores. At ~100 RL steps/s, 1.2e5 steps are ~120 episodes: with the
     # paper's H = 10 and 1000 warm-up episodes the optimiser would never act. Instead a pure
     # black-box warm start (zero RL action, one optimiser step per episode, at simulator speed,
-    # no gradient updates) tunes theta' first; the agent then starts from the best theta' found,
-    # and once its random-action warm-up is over (~100 short episodes) ARRL continues the same
+    # no gradient updates; each theta' scored on 2 resets) tunes theta' first; the agent then
+    # starts from the best theta' found, and 20 episodes later ARRL continues the same
     # optimiser with H = 3.
     "quick": {
         "agent": "td3",
@@ -93,12 +97,15 @@ PRESETS = {
         "gait": "rose",
         "steps": 120_000,
         "episodes_per_update": 3,
-        "optimiser_warmup_episodes": 100,
-        "optimiser_budget": 450,
-        "bb_warmstart_episodes": 300,
+        "optimiser_warmup_episodes": 20,
+        "optimiser_budget": 300,
+        "bb_warmstart_episodes": 400,
+        "bb_warmstart_episodes_per_update": 2,
         "eval_every": 10_000,
         "checkpoint_every": 10_000,
-        "rl": {"learning_starts": 5_000},
+        # uniform-random warm-up actions integrate into the hind offsets and topple the robot;
+        # a short one keeps the data near the walking gait the residual starts from
+        "rl": {"learning_starts": 1_000},
     },
 }
 

@@ -112,7 +112,7 @@ class Trainer:
             optimiser = ThetaOptimiser(c.optimiser, low, high, c.resolved_budget(), seed=c.seed, theta0=theta0,
                                        sigma=c.optimiser_sigma)
         warmup = 0 if c.bb_warmstart_episodes else c.optimiser_warmup_episodes
-        h = 1 if (c.family == "bb" or c.bb_warmstart_episodes) else c.episodes_per_update
+        h = c.bb_warmstart_episodes_per_update if c.bb_warmstart_episodes else c.episodes_per_update
         self.env = ThetaScheduler(base_env, optimiser, episodes_per_update=h, warmup_episodes=warmup)
         self.env.reset(seed=c.seed)
         self.env.action_space.seed(c.seed)
