@@ -122,6 +122,13 @@ def test_ctrl_sequence_equals_held_commands(sim):
     np.testing.assert_array_equal(a, sim.data.qpos)
 
 
+def test_held_targets_read_back_the_command(sim):
+    pose = quadruped_stance()
+    sim.reset(pose.q, pose.base_pos, pose.base_quat)
+    sim.command(pose.q + 0.1)
+    np.testing.assert_allclose(sim.held_targets(), pose.q + 0.1)
+
+
 def test_bad_options_are_refused():
     from arrl.robot.model import ModelOptions
 

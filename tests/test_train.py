@@ -92,9 +92,7 @@ class ActionRecorder(gym.Wrapper):
 
         self.actions.append(np.array(action, dtype=np.float32))
         out = super().step(action)
-        sim = self.env.unwrapped.sim
-        kp = -sim.model.actuator_biasprm[:12, 1]
-        self.executed.append((sim.data.ctrl[:12] / kp)[STATE_JOINT_INDEX])  # the joint targets sent
+        self.executed.append(self.env.unwrapped.sim.held_targets()[STATE_JOINT_INDEX])  # the joint targets sent
         return out
 
 

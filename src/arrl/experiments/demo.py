@@ -8,7 +8,6 @@ run writes a video and a timeline figure (mode, torso height, pitch, x).
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -52,15 +51,10 @@ def load_walker(policy_run: str | Path | None = None, params_file: str | Path | 
         config, env, policy = load_best(policy_run)
         return env, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
     path = Path(params_file) if params_file is not None else DEFAULT_PARAMS
-    if not path.exists():
-        raise ValueError(f"theta' file {path} not found")
-    try:
-        saved = json.loads(path.read_text())
-        gait, theta = saved["gait"], saved["theta"]
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise ValueError(f"{path} is not a theta' file ({{'gait': ..., 'theta': {{...}}}}): {error}") from None
     from arrl.envs.bipedal import BipedalWalkEnv
+    from arrl.experiments.rollout import read_params_file
 
+    gait, theta = read_params_file(path)
     env = BipedalWalkEnv(gait=gait)
     env.set_theta(theta)
     return env, None, {"source": str(path), "family": "base controller", "gait": gait}
@@ -152,7 +146,7 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
 
         # 5. graceful stop and bipedal -> quadruped
         rec.mode = "to_quad"
-        targets = env.graceful_stop(config.stop_seconds, on_step=rec.sample) if not terminated else _held_targets(sim)
+        targets = env.graceful_stop(config.stop_seconds, on_step=rec.sample) if not terminated else sim.held_targets()
         down = biped_to_quad(sim, start_targets=targets, on_frame=rec.sample)
         phases["to_quad"] = {"success": bool(down.success), **_brief(down)}
 
@@ -202,12 +196,6 @@ class _PhaseLog(dict):
 def _brief(transition) -> dict:
     d = transition.as_dict()
     return {k: d[k] for k in ("duration", "final_height", "pitch_error", "min_com_margin") if k in d}
-
-
-def _held_targets(sim) -> np.ndarray:
-    """The joint targets the leg controller holds now (position mode: ctrl = kp q_des)."""
-    kp = -sim.model.actuator_biasprm[:12, 1]
-    return sim.data.ctrl[:12] / np.where(kp > 0, kp, 1.0)
 
 
 def plot_timeline(timeline: np.ndarray, phases: dict, path: str | Path) -> Path:

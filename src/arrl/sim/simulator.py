@@ -148,6 +148,12 @@ class Simulator:
             self.set_gains(self._gains.kp if kp is None else kp, self._gains.kd if kd is None else kd)
         self.data.ctrl[:N_JOINTS] = self._gains.kp * q_des + self._gains.kd * qd_des + tau_ff
 
+    def held_targets(self) -> np.ndarray:
+        """The joint targets q_des held now, read back from ctrl (exact for position-mode
+        commands, qd_des = tau_ff = 0; joints with kp = 0 read 0)."""
+        kp = self._gains.kp
+        return np.divide(self.data.ctrl[:N_JOINTS], kp, out=np.zeros(N_JOINTS), where=kp > 0)
+
     def position_targets_to_ctrl(self, q_des, qd_des=0.0, tau_ff=0.0) -> np.ndarray:
         """The ctrl rows for a sequence of targets (..., 12) under the current gains."""
         return self._gains.kp * np.asarray(q_des) + self._gains.kd * np.asarray(qd_des) + tau_ff
