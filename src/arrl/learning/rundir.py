@@ -77,10 +77,6 @@ class CsvLog:
     def close(self) -> None:
         self._file.close()
 
-    def read(self) -> list[dict]:
-        with open(self.path, newline="") as f:
-            return list(csv.DictReader(f))
-
 
 class RunDir:
     """Paths and checkpoint bookkeeping of one run folder."""

@@ -15,7 +15,6 @@ row counts, so a resumed run continues the same trajectory as an uninterrupted o
 
 from __future__ import annotations
 
-import json
 import pickle
 import random
 import time
@@ -30,7 +29,7 @@ from arrl.learning.config import TrainConfig
 from arrl.learning.evaluate import run_episodes, sb3_policy
 from arrl.learning.optimisers import ThetaOptimiser
 from arrl.learning.progress import TrainProgress
-from arrl.learning.rundir import CsvLog, RunDir, atomic_write_bytes, atomic_write_json
+from arrl.learning.rundir import CsvLog, RunDir, atomic_write_json
 from arrl.learning.scheduler import ThetaScheduler
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes never reuse a training seed
@@ -360,9 +359,3 @@ class Trainer:
             "final_theta": dict(zip(self.names, map(float, self.env.theta))),
         }
 
-
-def load_summary(run: str | Path) -> dict:
-    return json.loads((Path(run) / "summary.json").read_text())
-
-
-__all__ = ["Trainer", "make_env", "load_summary", "atomic_write_bytes"]
