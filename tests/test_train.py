@@ -236,3 +236,33 @@ def test_refuses_to_overwrite_a_run(tmp_path):
     Trainer(tiny(agent="none", optimiser="cmaes", steps=60), tmp_path, show_progress=False).run()
     with pytest.raises(FileExistsError):
         Trainer(tiny(agent="none", optimiser="cmaes", steps=60), tmp_path, show_progress=False).run()
+
+
+def test_actor_burn_in_trains_only_the_critics_first(tmp_path):
+    import torch
+
+    trainer = Trainer(tiny(agent="td3", optimiser="cmaes", steps=240, eval_every=120, checkpoint_every=120,
+                           rl={"actor_burnin_steps": 120, "learning_starts": 20}), tmp_path, show_progress=False)
+    snapshots = []
+    original = Trainer.evaluate
+
+    def evaluate(self):
+        snapshots.append((torch.nn.utils.parameters_to_vector(self.model.actor.parameters()).clone(),
+                          torch.nn.utils.parameters_to_vector(self.model.critic.parameters()).clone()))
+        return original(self)
+
+    Trainer.evaluate = evaluate
+    try:
+        trainer.run()
+    finally:
+        Trainer.evaluate = original
+    (actor_0, critic_0), (actor_1, _) = snapshots[0], snapshots[-1]
+    fresh = Trainer(tiny(agent="td3", optimiser="cmaes", steps=1, rl={"learning_starts": 20}), tmp_path / "f",
+                    show_progress=False)
+    fresh.run_dir.create()
+    fresh._fresh()
+    initial_actor = torch.nn.utils.parameters_to_vector(fresh.model.actor.parameters())
+    initial_critic = torch.nn.utils.parameters_to_vector(fresh.model.critic.parameters())
+    assert torch.equal(actor_0, initial_actor)  # frozen through the burn-in
+    assert not torch.equal(critic_0, initial_critic)  # while the critics learnt
+    assert not torch.equal(actor_1, actor_0)  # and the actor learns after it

@@ -34,6 +34,7 @@ class RLConfig:
     target_noise_clip: float = 0.5  # TD3
     policy_delay: int = 2  # TD3: actor update every N critic updates
     sac_alpha: float = 0.2  # SAC: fixed entropy coefficient
+    actor_burnin_steps: int = 0  # RL steps during which only the critics learn (the actor stays as initialised)
     zero_init_residual: bool = True  # actor's output layer starts at zero: the first policy adds nothing to pi_theta'
     torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
     extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
@@ -88,6 +89,13 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
     if config.zero_init_residual:
         zero_actor_output(model)
     return model
+
+
+def freeze_actor(model, frozen: bool) -> None:
+    """Stop (or resume) actor updates; the critics keep learning. With a zero-initialised
+    residual, a critic burn-in learns the value of the base controller before the actor moves."""
+    for parameter in model.actor.parameters():
+        parameter.requires_grad_(not frozen)
 
 
 def zero_actor_output(model) -> bool:

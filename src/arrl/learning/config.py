@@ -104,8 +104,10 @@ PRESETS = {
         "eval_every": 10_000,
         "checkpoint_every": 10_000,
         # uniform-random warm-up actions integrate into the hind offsets and topple the robot;
-        # a short one keeps the data near the walking gait the residual starts from
-        "rl": {"learning_starts": 1_000},
+        # a short one keeps the data near the walking gait the residual starts from. Then the
+        # critics alone learn for 2e4 steps: an actor trained on an unformed critic saturates
+        # at the action bounds, which the hind offsets integrate into a fall within a second.
+        "rl": {"learning_starts": 1_000, "actor_burnin_steps": 20_000},
     },
 }
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from arrl.learning.agents import make_agent, resolve_agent_class
+from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
 from arrl.learning.evaluate import run_episodes, sb3_policy
 from arrl.learning.optimisers import ThetaOptimiser
@@ -293,8 +293,12 @@ class Trainer:
 
         c, counters = self.config, self.counters
         callback = StepCallback(self)
+        burnin = c.rl.actor_burnin_steps
         while counters.main_steps < c.steps:
-            chunk = min(counters.next_eval, counters.next_checkpoint, c.steps) - counters.main_steps
+            frozen = counters.main_steps < burnin
+            freeze_actor(self.model, frozen)
+            stops = [counters.next_eval, counters.next_checkpoint, c.steps] + ([burnin] if frozen else [])
+            chunk = min(stops) - counters.main_steps
             start = time.perf_counter()
             self.model.learn(total_timesteps=chunk, reset_num_timesteps=False, callback=callback)
             counters.train_seconds += time.perf_counter() - start
