@@ -14,24 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import gymnasium as gym
 import numpy as np
 
 import arrl.envs  # noqa: F401  (registers the env)
 from arrl.envs.bipedal import BipedalWalkEnv
+from timing import best_rate  # benchmarks/timing.py: run as scripts, this folder is on the path
 
 SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # a walking Sine theta' (SPEC 9's figures)
-
-
-def _best_rate(fn, count: int, repeats: int) -> float:
-    best = 0.0
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn(count)
-        best = max(best, count / (time.perf_counter() - start))
-    return best
 
 
 def _env_loop(env, seed: int = 0):
@@ -57,10 +48,10 @@ def run(steps: int = 3000, repeats: int = 3) -> dict:
         for _ in range(n // ticks):
             sim.step(ticks)
 
-    raw_rate = _best_rate(raw, steps * ticks, repeats)
-    env_rate = _best_rate(_env_loop(env), steps, repeats)
+    raw_rate = best_rate(raw, steps * ticks, repeats)
+    env_rate = best_rate(_env_loop(env), steps, repeats)
     wrapped = gym.make("arrl/BipedalWalk-v0", gait="sine", theta=SINE)
-    gym_rate = _best_rate(_env_loop(wrapped), steps, repeats)
+    gym_rate = best_rate(_env_loop(wrapped), steps, repeats)
     wrapped.close()
     return {
         "steps": steps,

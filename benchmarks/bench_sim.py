@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import mujoco
 
 from arrl.robot.poses import quadruped_stance
 from arrl.sim.simulator import Simulator
+from timing import best_rate  # benchmarks/timing.py: run as scripts, this folder is on the path
 
 
 def _settled_sim() -> Simulator:
@@ -27,15 +27,6 @@ def _settled_sim() -> Simulator:
     sim.reset(pose.q, pose.base_pos, pose.base_quat)
     sim.step(500)
     return sim
-
-
-def _rate(fn, ticks: int, repeats: int) -> float:
-    best = 0.0
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn(ticks)
-        best = max(best, ticks / (time.perf_counter() - start))
-    return best
 
 
 def run(ticks: int = 20000, repeats: int = 3) -> dict:
@@ -56,9 +47,9 @@ def run(ticks: int = 20000, repeats: int = 3) -> dict:
             sim.step(10)
             sim.state()
 
-    rates = {"bare_mj_step": _rate(bare, ticks, repeats)}
-    rates["layer_readout_every_tick"] = _rate(layer_tick, ticks, repeats)
-    rates["layer_readout_50Hz"] = _rate(layer_policy, ticks, repeats)
+    rates = {"bare_mj_step": best_rate(bare, ticks, repeats)}
+    rates["layer_readout_every_tick"] = best_rate(layer_tick, ticks, repeats)
+    rates["layer_readout_50Hz"] = best_rate(layer_policy, ticks, repeats)
     return {
         "ticks": ticks,
         "ticks_per_s": rates,

@@ -1,12 +1,15 @@
 """The benchmarks run (tiny budgets); their figures are printed, never asserted on wall time."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def load(name):
+    if str(BENCHMARKS) not in sys.path:  # the benchmarks import their shared timing module
+        sys.path.insert(0, str(BENCHMARKS))
     spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
