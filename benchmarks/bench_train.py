@@ -2,10 +2,11 @@
 
     python benchmarks/bench_train.py [--steps 3000] [--learning-starts 1000] [--agent td3] [--json]
 
-bare : SB3 ``TD3("MlpPolicy", env).learn(steps)`` on BipedalWalkEnv (base controller on,
+bare : SB3's own ``TD3("MlpPolicy", env).learn(steps)`` on BipedalWalkEnv (base controller on,
        theta' fixed), the paper's (256, 256) networks, one update per step after the warm-up.
-arrl : the project's Trainer on the same env and hyperparameters: ThetaScheduler with a CMA
-       optimiser told every episode (H = 1, the worst case), metrics, progress callback.
+arrl : the project's Trainer on the same env and hyperparameters: its TD3 with the quick
+       preset's residual penalty, ThetaScheduler with a CMA optimiser told every episode
+       (H = 1, the worst case), metrics, progress callback.
        Evaluations and checkpoints are pushed past the end so only training is timed.
 The ratio arrl/bare is what the ARRL issue asks for (>= 0.9).
 """
@@ -17,16 +18,24 @@ import json
 import tempfile
 import time
 
-from arrl.learning.agents import RLConfig, make_agent
-from arrl.learning.config import TrainConfig
+from dataclasses import replace
+
+from arrl.learning.agents import DEFAULT_LEARNING_RATE, RLConfig, make_agent
+from arrl.learning.config import PRESETS, TrainConfig
 from arrl.learning.trainer import Trainer, make_env
+
+SB3_AGENTS = {"td3": "stable_baselines3:TD3", "sac": "stable_baselines3:SAC"}
 
 
 def _bare(config: TrainConfig) -> float:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     env = make_env(config)
-    model = make_agent(config.agent, DummyVecEnv([lambda: env]), config.rl, seed=0, total_steps=config.steps)
+    # SB3's agent as it ships, with the same learning rate
+    rl = replace(config.rl, residual_penalty=0.0,
+                 learning_rate=config.rl.learning_rate or DEFAULT_LEARNING_RATE.get(config.agent))
+    model = make_agent(SB3_AGENTS.get(config.agent, config.agent), DummyVecEnv([lambda: env]), rl, seed=0,
+                       total_steps=config.steps)
     start = time.perf_counter()
     model.learn(total_timesteps=config.steps)
     return config.steps / (time.perf_counter() - start)
@@ -42,7 +51,8 @@ def _arrl(config: TrainConfig) -> tuple[float, int]:
 def run(steps: int = 3000, learning_starts: int = 1000, agent: str = "td3", episode_steps: int = 200,
         repeats: int = 2) -> dict:
     """Best of ``repeats`` interleaved runs of each, so a busy moment of the machine hits both alike."""
-    rl = RLConfig(learning_starts=learning_starts)
+    penalty = PRESETS["quick"]["rl"]["residual_penalty"] if agent == "td3" else 0.0
+    rl = RLConfig(learning_starts=learning_starts, residual_penalty=penalty)
     config = TrainConfig(agent=agent, optimiser="cmaes", gait="rose", steps=steps, seed=0, episodes_per_update=1,
                          optimiser_warmup_episodes=0, optimiser_budget=10 * steps, eval_every=10 * steps,
                          checkpoint_every=10 * steps, eval_episodes=1, video_seconds=0, rl=rl,

@@ -133,6 +133,22 @@ def test_hind_hips_only_has_six_actions():
     assert env.hind_offset[2:] == pytest.approx([0.0, 0.0])  # knees untouched
 
 
+
+def test_observed_gait_state_is_the_offsets_and_the_clock():
+    env = BipedalWalkEnv(gait="sine", theta=SINE, observe_gait_state=True)
+    check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (20,) and obs[14:18] == pytest.approx(np.zeros(4))
+    phases = []
+    for _ in range(20):
+        obs, *_ = env.step(np.full(8, 0.5, np.float32))
+        assert obs[14:18] == pytest.approx(env.hind_offset, abs=1e-6)
+        assert obs[18] ** 2 + obs[19] ** 2 == pytest.approx(1.0, abs=1e-5)
+        phases.append(np.arctan2(obs[18], obs[19]))
+    assert len(set(np.round(phases, 3))) > 5  # the clock runs
+    plain, _ = BipedalWalkEnv(gait="sine", theta=SINE).reset(seed=0)
+    assert plain.shape == (14,)
+
 def test_set_theta_applies_from_the_next_reset():
     env = BipedalWalkEnv(gait="sine", theta=SINE)
     env.reset(seed=0)

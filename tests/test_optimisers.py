@@ -53,3 +53,24 @@ def test_bad_names_and_tell_without_ask():
         ThetaOptimiser("adam", LOW, HIGH, 10, 0)
     with pytest.raises(RuntimeError):
         ThetaOptimiser("cmaes", LOW, HIGH, 10, 0).tell(1.0)
+
+
+def test_cma_restarts_are_seeded_pickle_and_improve():
+    def asks(opt, n):
+        out = []
+        for _ in range(n):
+            theta = opt.ask()
+            out.append(theta)
+            opt.tell(sphere(theta))
+        return np.array(out)
+
+    make = lambda restarts: ThetaOptimiser("cmaes", LOW, HIGH, 60, seed=1, sigma=0.5, restarts=restarts)  # noqa: E731
+    multi = make(3)
+    first = asks(multi, 6)
+    np.testing.assert_array_equal(asks(make(3), 6), first)  # seeded
+    assert not np.array_equal(asks(make(1), 6), first)  # a portfolio, not the single CMA
+    rest = asks(pickle.loads(pickle.dumps(multi)), 54)
+    assert np.all(rest >= LOW) and np.all(rest <= HIGH)
+    assert sphere(rest[-1]) < np.median([sphere(t) for t in first])
+    with pytest.raises(ValueError, match="only for cmaes"):
+        ThetaOptimiser("tbpsa", LOW, HIGH, 10, 0, restarts=2)

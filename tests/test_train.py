@@ -171,6 +171,36 @@ def test_bb_warm_start_then_arrl(tmp_path):
     assert float(held["theta_omega"]) == pytest.approx(float(best_so_far["theta_omega"]), rel=0.05)
 
 
+def test_warm_start_finalists_pick_the_most_robust_theta(tmp_path):
+    config = tiny(agent="td3", optimiser="cmaes", bb_warmstart_episodes=6, bb_warmstart_finalists=3,
+                  optimiser_warmup_episodes=2)
+    Trainer(config, tmp_path, show_progress=False).run()
+    record = json.loads((tmp_path / "warmstart.json").read_text())
+    finalists = record["finalists"]
+    told = read(tmp_path / "optimiser.csv")[:6]
+    assert [f["fitness"] for f in finalists] == sorted(float(r["fitness"]) for r in told)[:3]
+    key = [(f["sweep_falls"] == 0, f["sweep_mean_return"]) for f in finalists]
+    assert record["chosen"] == key.index(max(key))
+    first_rl_episode = read(tmp_path / "episodes.csv")[6]
+    chosen = finalists[record["chosen"]]["theta"]
+    assert all(float(first_rl_episode[f"theta_{n}"]) == pytest.approx(v) for n, v in chosen.items())
+
+
+def test_evaluate_compares_the_best_policy_with_the_start_and_the_warm_start(tmp_path, capsys):
+    from arrl.cli.main import main
+    from arrl.experiments.policy import initial_theta
+
+    Trainer(tiny(agent="td3", optimiser="cmaes", bb_warmstart_episodes=4, optimiser_warmup_episodes=2),
+            tmp_path, show_progress=False).run()
+    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert len(report["best_returns"]) == 2 and isinstance(report["beats_initial_theta"], bool)
+    assert "main_phase_theta_mean_return" in report
+    episodes = read(tmp_path / "episodes.csv")
+    assert initial_theta(tmp_path)[1] == pytest.approx(float(episodes[0]["theta_omega"]))
+    assert initial_theta(tmp_path, main_phase=True)[1] == pytest.approx(float(episodes[4]["theta_omega"]))
+
+
 def _train_cmd(out, config_file, *extra):
     return [sys.executable, "-m", "arrl.cli.main", "train", "--config", str(config_file), "--out", str(out),
             "--no-progress", *extra]

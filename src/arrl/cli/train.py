@@ -68,6 +68,8 @@ def cmd_evaluate(args) -> int:
     best = run_episodes(env, policy, args.episodes, seed=args.seed)
     env.set_theta(initial_theta(args.run))
     initial = run_episodes(env, None, args.episodes, seed=args.seed)
+    env.set_theta(initial_theta(args.run, main_phase=True))
+    main_start = run_episodes(env, None, args.episodes, seed=args.seed)
     emit({
         "run": args.run,
         "family": config.family,
@@ -80,6 +82,9 @@ def cmd_evaluate(args) -> int:
         "initial_theta_mean_return": initial["mean_return"],
         "initial_theta_mean_distance": initial["mean_distance"],
         "beats_initial_theta": bool(best["mean_return"] > initial["mean_return"]),
+        # after a black-box warm start: what the agent started from (its theta', zero residual)
+        "main_phase_theta_mean_return": main_start["mean_return"],
+        "main_phase_theta_mean_distance": main_start["mean_distance"],
         "walks_1m_without_falling": bool(np.all(np.array(best["distances"]) >= 1.0) and not any(best["fell"])),
     }, args.json, title=f"evaluate {args.run}")
     return 0

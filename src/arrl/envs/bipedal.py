@@ -51,6 +51,9 @@ class BipedalWalkConfig:
     base_controller: bool = True  # False: pure RL (no gait, no PD; the agent drives all 8 joints)
     residual_scale: float | None = None  # weight of the policy in a'; None: 0.2 with the base controller, else 1
     hind_hips_only: bool = False  # 6-dim action without the hind knees (the original code)
+    # append the policy's hind offsets (4) and the gait clock (sin, cos of the cycle phase) to the
+    # paper's 14-dim state: the offsets integrate past actions, so without them the task is not Markov
+    observe_gait_state: bool = False
     front_action_gain: float = 0.4  # k_a, rad per unit action on a front joint
     hind_offset_gain: float = 0.1  # k_o, rad per unit action added to a hind offset each step
     hind_offset_limit: float = 0.6  # rad, bound of the hind offsets
@@ -129,6 +132,8 @@ class BipedalWalkEnv(gym.Env):
         # joints may overshoot their hard limits a little in contact: bound them with a margin
         joint_bound = np.abs(config.params.joint_ranges[STATE_JOINT_INDEX]).max(axis=1) + 0.5
         high = np.concatenate([[np.pi] * 3, [MAX_ANGULAR_SPEED] * 3, joint_bound]).astype(np.float32)
+        if config.observe_gait_state:
+            high = np.concatenate([high, [config.hind_offset_limit] * 4, [1.0, 1.0]]).astype(np.float32)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self._action = np.zeros(8)
         self._hind_offset = np.zeros(4)
@@ -265,7 +270,12 @@ class BipedalWalkEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         s = self._state
-        obs = np.concatenate([s.rpy, s.omega_world, s.q[STATE_JOINT_INDEX]]).astype(np.float32)
+        obs = np.concatenate([s.rpy, s.omega_world, s.q[STATE_JOINT_INDEX]])
+        if self.config.observe_gait_state:
+            gait = self.controller.gait_generator
+            phase = 2 * np.pi * gait.tick_in_cycle / max(gait.cycle_ticks, 1) if gait is not None else 0.0
+            obs = np.concatenate([obs, self._hind_offset, [np.sin(phase), np.cos(phase)]])
+        obs = obs.astype(np.float32)
         if not np.isfinite(obs).all():
             obs = np.nan_to_num(obs, nan=0.0)
         space = self.observation_space

@@ -39,12 +39,14 @@ def load_best(run: str | Path):
     return config, env, policy
 
 
-def initial_theta(run: str | Path) -> np.ndarray:
-    """The theta' a run started from (first row of its episode log)."""
+def initial_theta(run: str | Path, main_phase: bool = False) -> np.ndarray:
+    """The theta' a run started from (first row of its episode log); ``main_phase``: the one its
+    main phase (RL after a black-box warm start) started from."""
     import csv
 
     from arrl.controllers.base_controller import THETA_NAMES
 
     with open(Path(run) / "episodes.csv", newline="") as f:
-        first = next(csv.DictReader(f))
+        rows = csv.DictReader(f)
+        first = next(r for r in rows if not main_phase or r["phase"] != "warmstart")
     return np.array([float(first[f"theta_{n}"]) for n in THETA_NAMES])

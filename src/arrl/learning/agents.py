@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-AGENTS = {"td3": "stable_baselines3:TD3", "sac": "stable_baselines3:SAC"}
+# "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
+AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC"}
 # paper/original learning rates per agent (SPEC section 5)
 DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4}
 
@@ -34,6 +35,7 @@ class RLConfig:
     target_noise_clip: float = 0.5  # TD3
     policy_delay: int = 2  # TD3: actor update every N critic updates
     sac_alpha: float = 0.2  # SAC: fixed entropy coefficient
+    residual_penalty: float = 0.0  # TD3: weight of mean(a^2) against Q / mean|Q| in the actor loss (0: plain TD3)
     actor_burnin_steps: int = 0  # RL steps during which only the critics learn (the actor stays as initialised)
     zero_init_residual: bool = True  # actor's output layer starts at zero: the first policy adds nothing to pi_theta'
     torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
@@ -55,6 +57,9 @@ def resolve_agent_class(name: str):
 def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, verbose: int = 0):
     """A fresh agent on ``env`` (a VecEnv) with the config's hyperparameters."""
     import torch
+    from stable_baselines3 import SAC, TD3
+
+    from arrl.learning.residual_td3 import ResidualTD3
 
     cls = resolve_agent_class(name)
     torch.set_num_threads(config.torch_threads)
@@ -72,7 +77,11 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
         verbose=verbose,
         device="cpu",
     )
-    if cls.__name__ == "TD3":
+    if config.residual_penalty:
+        if not issubclass(cls, ResidualTD3):
+            raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
+        kwargs["residual_penalty"] = config.residual_penalty
+    if issubclass(cls, TD3):
         from stable_baselines3.common.noise import NormalActionNoise
 
         n = env.action_space.shape[0]
@@ -82,7 +91,7 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
             target_noise_clip=config.target_noise_clip,
             policy_delay=config.policy_delay,
         )
-    elif cls.__name__ == "SAC":
+    elif issubclass(cls, SAC):
         kwargs.update(ent_coef=config.sac_alpha)  # a float: fixed, not learned
     kwargs.update(config.extra)
     model = cls("MlpPolicy", env, **kwargs)

@@ -29,8 +29,11 @@ class TrainConfig:
     # (after a black-box warm start: episodes of the RL phase with the best theta' before it tells again)
     optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start)
     optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
+    optimiser_restarts: int = 1  # cmaes: CMA-ES runs side by side, the best continues after a third of the budget
     bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action) before RL starts
     bb_warmstart_episodes_per_update: int = 1  # H of the warm start: episodes (resets) scored per theta'
+    bb_warmstart_finalists: int = 0  # the warm start's best N theta' run once from every reset settle; RL
+    # starts from the best of them that never fell (0: from the optimiser's recommendation)
     eval_every: int = 10_000  # env steps between evaluations
     eval_episodes: int = 5  # deterministic episodes per evaluation
     checkpoint_every: int = 10_000  # env steps between checkpoints (rounded to evaluation points)
@@ -55,8 +58,8 @@ class TrainConfig:
                      "eval_episodes", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0:
-            raise ValueError("warm-up episode counts must be >= 0")
+        if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0 or self.bb_warmstart_finalists < 0:
+            raise ValueError("warm-up episode and finalist counts must be >= 0")
         if self.family != "arrl":
             self.bb_warmstart_episodes = 0  # a black-box warm start only makes sense before ARRL
         if self.family == "bb":
@@ -87,10 +90,12 @@ PRESETS = {
     "paper": {},
     # Sized for 30 minutes on 2 cores. At ~100 RL steps/s, 1.2e5 steps are ~120 episodes: with the
     # paper's H = 10 and 1000 warm-up episodes the optimiser would never act. Instead a pure
-    # black-box warm start (zero RL action, one optimiser step per episode, at simulator speed,
-    # no gradient updates; each theta' scored on 2 resets) tunes theta' first; the agent then
-    # starts from the best theta' found, and 20 episodes later ARRL continues the same
-    # optimiser with H = 3.
+    # black-box warm start (zero RL action, no gradient updates, at simulator speed) tunes theta'
+    # first: 400 CMA steps, each theta' scored on 2 resets, from three CMA-ES side by side with a
+    # wide first step (the fast Rose gaits lie on a narrow ridge of omega and A; one CMA from one
+    # start finds it for some seeds only); its 5 best then run from every reset and the agent
+    # starts from the best that never fell. 20 episodes later ARRL continues the same optimiser
+    # with H = 3.
     "quick": {
         "agent": "td3",
         "optimiser": "cmaes",
@@ -98,16 +103,19 @@ PRESETS = {
         "steps": 120_000,
         "episodes_per_update": 3,
         "optimiser_warmup_episodes": 20,
-        "optimiser_budget": 300,
-        "bb_warmstart_episodes": 400,
+        "optimiser_sigma": 0.5,
+        "optimiser_restarts": 3,
+        "bb_warmstart_episodes": 800,
         "bb_warmstart_episodes_per_update": 2,
+        "bb_warmstart_finalists": 5,
         "eval_every": 10_000,
         "checkpoint_every": 10_000,
-        # uniform-random warm-up actions integrate into the hind offsets and topple the robot;
-        # a short one keeps the data near the walking gait the residual starts from. Then the
-        # critics alone learn for 2e4 steps: an actor trained on an unformed critic saturates
-        # at the action bounds, which the hind offsets integrate into a fall within a second.
-        "rl": {"learning_starts": 1_000, "actor_burnin_steps": 20_000},
+        # The tuned gait is so sensitive to the hind offsets that integrate the residual that a
+        # mean |a| of 0.006 halves its distance and plain TD3 (|a| at the bounds within 1e4 steps)
+        # topples it in a second. So: a short uniform-random warm-up, critics alone for 2e4 steps,
+        # then an actor loss that pulls the residual toward zero (residual_penalty; measured
+        # on a 1.28 m Rose: w = 0.4 falls 5/5, w = 5 walks 0.8-0.9 m, w = 30 keeps 1.29 m).
+        "rl": {"learning_starts": 1_000, "actor_burnin_steps": 20_000, "residual_penalty": 30.0},
     },
 }
 

@@ -2,21 +2,25 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
 
 def run_episodes(env, policy: Callable[[np.ndarray], np.ndarray] | None, episodes: int, seed: int,
-                 on_step: Callable | None = None) -> dict:
+                 on_step: Callable | None = None, settles: Sequence[int] | None = None) -> dict:
     """Returns, distances, lengths and falls of ``episodes`` episodes from seeds seed, seed+1, ...
 
     ``policy`` maps an observation to an RL action; None means zero action (base controller alone).
+    ``settles``: episode i resets with ``settles[i]`` settle ticks instead of a random count.
     """
+    if settles is not None and len(settles) != episodes:
+        raise ValueError(f"{episodes} episodes need {episodes} settle counts, got {len(settles)}")
     returns, distances, lengths, fell = [], [], [], []
     zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     for i in range(episodes):
-        obs, info = env.reset(seed=seed + i)
+        options = None if settles is None else {"settle_ticks": int(settles[i])}
+        obs, info = env.reset(seed=seed + i, options=options)
         total, length, done = 0.0, 0, False
         while not done:
             action = zero if policy is None else policy(obs)
@@ -39,6 +43,14 @@ def run_episodes(env, policy: Callable[[np.ndarray], np.ndarray] | None, episode
         "lengths": lengths,
         "fell": fell,
     }
+
+
+def settle_sweep(env, policy: Callable[[np.ndarray], np.ndarray] | None, seed: int) -> dict:
+    """One episode from every settle of the env's reset range: the reset states a policy can meet
+    (the bipedal reset differs only by its settle; robustness is no fall from any of them)."""
+    low, high = env.config.settle_ticks
+    settles = list(range(low, high + 1))
+    return run_episodes(env, policy, len(settles), seed, settles=settles)
 
 
 def sb3_policy(model) -> Callable[[np.ndarray], np.ndarray]:

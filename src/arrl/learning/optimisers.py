@@ -25,13 +25,20 @@ class ThetaOptimiser:
         seed: seeds the optimiser's random state.
         theta0: the initial point (the centre of the box when None).
         sigma: initial step size in the unit cube.
+        restarts: CMA only; > 1 runs that many CMA-ES side by side (the first from theta0, the
+            others from random points), alternating asks for the first third of the budget, after
+            which the best one continues alone (nevergrad's ConfPortfolio). A single CMA converges
+            to the basin it starts in; the walking gaits' basins are narrow.
     """
 
-    def __init__(self, name: str, low, high, budget: int, seed: int, theta0=None, sigma: float = 0.2):
+    def __init__(self, name: str, low, high, budget: int, seed: int, theta0=None, sigma: float = 0.2,
+                 restarts: int = 1):
         if name not in OPTIMISERS:
             raise ValueError(f"unknown optimiser {name!r}; choose from {', '.join(OPTIMISERS)}")
         if budget < 1:
             raise ValueError(f"optimiser budget must be >= 1, got {budget}")
+        if restarts < 1 or (restarts > 1 and name != "cmaes"):
+            raise ValueError(f"restarts must be >= 1, and > 1 only for cmaes; got {restarts} for {name}")
         self.name = name
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         span = self.high - self.low
@@ -39,7 +46,12 @@ class ThetaOptimiser:
         u0 = 0.5 * np.ones_like(self.low) if theta0 is None else self._to_unit(theta0)
         param = ng.p.Array(init=np.clip(u0, 0.0, 1.0), lower=0.0, upper=1.0).set_mutation(sigma=sigma)
         param.random_state = np.random.RandomState(seed)
-        self._opt = ng.optimizers.registry[OPTIMISERS[name]](parametrization=param, budget=budget, num_workers=1)
+        family = ng.optimizers.registry[OPTIMISERS[name]]
+        if restarts > 1:
+            cma = ng.optimizers.ParametrizedCMA
+            family = ng.optimizers.ConfPortfolio(
+                optimizers=[cma()] + [cma(random_init=True) for _ in range(restarts - 1)], warmup_ratio=1 / 3)
+        self._opt = family(parametrization=param, budget=budget, num_workers=1)
         self.budget = budget
         self.n_told = 0
         self._pending = None

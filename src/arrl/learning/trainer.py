@@ -26,7 +26,7 @@ import torch
 
 from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
-from arrl.learning.evaluate import run_episodes, sb3_policy
+from arrl.learning.evaluate import run_episodes, sb3_policy, settle_sweep
 from arrl.learning.optimisers import ThetaOptimiser
 from arrl.learning.progress import TrainProgress
 from arrl.learning.rundir import CsvLog, RunDir, atomic_write_json
@@ -82,6 +82,7 @@ class Trainer:
         self.model = None
         self.env = None  # the ThetaScheduler-wrapped training env
         self.counters = _Counters()
+        self._warmstart_tells: list[tuple[float, list]] = []  # (fitness, theta') of the warm start
 
     # --- set-up -------------------------------------------------------------------
     def _open_logs(self) -> None:
@@ -109,7 +110,7 @@ class Trainer:
         optimiser = None
         if c.optimiser != "none":
             optimiser = ThetaOptimiser(c.optimiser, low, high, c.resolved_budget(), seed=c.seed, theta0=theta0,
-                                       sigma=c.optimiser_sigma)
+                                       sigma=c.optimiser_sigma, restarts=c.optimiser_restarts)
         warmup = 0 if c.bb_warmstart_episodes else c.optimiser_warmup_episodes
         h = c.bb_warmstart_episodes_per_update if c.bb_warmstart_episodes else c.episodes_per_update
         self.env = ThetaScheduler(base_env, optimiser, episodes_per_update=h, warmup_episodes=warmup)
@@ -198,6 +199,8 @@ class Trainer:
             step = self.counters.env_steps
             self.optimiser_log.append({"index": told["index"], "step": step, "episode": told["episode"],
                                        "fitness": told["fitness"], **self._theta_cols(told["theta"])})
+            if phase == "warmstart":
+                self._warmstart_tells.append((told["fitness"], told["theta"]))
             self.tb.add_scalar("optimiser/fitness", told["fitness"], step)
             for name, value in zip(self.names, told["theta"]):
                 self.tb.add_scalar(f"theta/{name}", value, step)
@@ -284,9 +287,39 @@ class Trainer:
             self.env.episodes_per_update = c.episodes_per_update  # ARRL proper from here on
             # the agent starts from the best theta' found; its random-action warm-up must not
             # spend the optimiser's budget: wait optimiser_warmup_episodes before telling again
-            self.env.pause_optimiser(c.optimiser_warmup_episodes, self.env.optimiser.recommend())
+            self.env.pause_optimiser(c.optimiser_warmup_episodes, self._warmstart_choice())
             self.evaluate()  # the curve's first point: the warm start's theta' under the untrained agent
             self.checkpoint()
+
+    def _warmstart_choice(self) -> np.ndarray:
+        """The theta' RL starts from: the optimiser's recommendation, or the most robust finalist.
+
+        A warm-start fitness averages a few random resets, so the best-scored theta' may be lucky;
+        the finalists run once from every reset settle (zero action, not counted as training
+        steps) and the best that never fell wins, its return breaking ties. ``warmstart.json``
+        records them.
+        """
+        c = self.config
+        recommended = self.env.optimiser.recommend()
+        if not c.bb_warmstart_finalists or not self._warmstart_tells:
+            return recommended
+        best = sorted(self._warmstart_tells, key=lambda told: told[0])[: c.bb_warmstart_finalists]
+        env = make_env(c)
+        finalists = []
+        for fitness, theta in best:
+            env.set_theta(theta)
+            sweep = settle_sweep(env, None, seed=EVAL_SEED_OFFSET + c.seed)
+            finalists.append({"theta": dict(zip(self.names, map(float, theta))), "fitness": fitness,
+                              "sweep_mean_return": sweep["mean_return"], "sweep_mean_distance": sweep["mean_distance"],
+                              "sweep_falls": int(sum(sweep["fell"]))})
+        env.close()
+        chosen = max(range(len(finalists)),
+                     key=lambda i: (finalists[i]["sweep_falls"] == 0, finalists[i]["sweep_mean_return"]))
+        atomic_write_json(self.run_dir.root / "warmstart.json", {
+            "episodes": c.bb_warmstart_episodes, "optimiser_steps": len(self._warmstart_tells),
+            "recommended": dict(zip(self.names, map(float, recommended))), "finalists": finalists,
+            "chosen": chosen})
+        return np.asarray(best[chosen][1], float)
 
     def _learn(self) -> None:
         from arrl.learning.progress import StepCallback

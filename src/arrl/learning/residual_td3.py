@@ -1,0 +1,52 @@
+"""SB3's TD3 with an optional pull of the residual toward zero in the actor loss.
+
+With ``residual_penalty`` w > 0 the actor minimises ``-Q(s, pi(s)) / mean|Q| + w * mean(pi(s)^2)``
+(the form of TD3+BC, Fujimoto & Gu 2021, with zero, the base controller alone, as the behaviour
+action). Why: early in ARRL the replay buffer holds only actions near zero, and the critic's
+slope there is extrapolation; plain TD3 follows it to the action bounds, which the hind-leg
+offsets integrate into a fall within a second. The penalty lets the residual grow only where
+the critic's gain outweighs it. Normalising Q by its batch mean makes w independent of the
+reward scale. With w = 0 (the default) :meth:`train` is SB3's own, unchanged.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+from stable_baselines3 import TD3
+
+
+class ResidualTD3(TD3):
+    """TD3 whose actor loss may carry ``residual_penalty * mean(a^2)`` (see the module docstring)."""
+
+    def __init__(self, *args, residual_penalty: float = 0.0, **kwargs):
+        if not residual_penalty >= 0:
+            raise ValueError(f"residual_penalty must be >= 0, got {residual_penalty}")
+        self.residual_penalty = float(residual_penalty)
+        super().__init__(*args, **kwargs)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        if not self.residual_penalty:
+            return super().train(gradient_steps, batch_size)
+        with self._penalised_actor_objective():
+            return super().train(gradient_steps, batch_size)
+
+    @contextmanager
+    def _penalised_actor_objective(self):
+        # SB3's TD3.train uses critic.q1_forward only in the actor loss, -q1_forward(s, pi(s)).mean()
+        # (the critics' own loss calls critic(...)), so swapping it for the penalised objective
+        # changes exactly that loss. tests/test_agents.py pins this against SB3 updates.
+        critic = self.critic
+        q1 = critic.q1_forward
+        weight = self.residual_penalty
+
+        def objective(obs, actions):
+            q = q1(obs, actions)
+            scale = q.abs().mean().detach().clamp_min(1e-6)
+            return q / scale - weight * (actions**2).mean(dim=1, keepdim=True)
+
+        critic.q1_forward = objective
+        try:
+            yield
+        finally:
+            del critic.q1_forward  # back to the class's method
