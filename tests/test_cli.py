@@ -86,3 +86,10 @@ def test_console_script_is_installed():
     result = subprocess.run([sys.executable, "-m", "arrl.cli.main", "stand", "--seconds", "-2"],
                             capture_output=True, text=True)
     assert result.returncode == 2 and result.stderr.count("\n") == 1
+
+
+def test_tables_print_lists_that_look_like_markup(capsys):
+    from arrl.cli.common import emit
+
+    emit({"fell": [False, True]}, as_json=False)
+    assert "[false, true]" in capsys.readouterr().out

@@ -77,6 +77,7 @@ def emit(result: dict, as_json: bool, title: str = "") -> None:
         sys.stdout.write("\n")
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     table = Table(title=title or None, show_header=False, box=None, pad_edge=False)
@@ -86,5 +87,5 @@ def emit(result: dict, as_json: bool, title: str = "") -> None:
         elif isinstance(value, (dict, list)):
             value = json.dumps(value if not isinstance(value, dict) else value, default=str)
             value = value if len(value) < 160 else value[:157] + "..."
-        table.add_row(f"[bold]{key}[/bold]", str(value))
+        table.add_row(f"[bold]{key}[/bold]", escape(str(value)))  # "[false, true]" is no style tag
     Console().print(table)
