@@ -59,3 +59,10 @@ def test_penalty_needs_an_agent_that_has_it():
         make_agent("sac", pendulum(), RLConfig(**SMALL, residual_penalty=0.3), seed=0, total_steps=100)
     with pytest.raises(ValueError, match=">= 0"):
         ResidualTD3("MlpPolicy", pendulum(), residual_penalty=-1.0)
+
+
+def test_an_agent_saved_by_sb3_td3_loads_as_plain_td3(tmp_path):
+    trained("stable_baselines3:TD3", steps=60).save(tmp_path / "sb3.zip")
+    model = ResidualTD3.load(tmp_path / "sb3.zip", env=pendulum(), device="cpu")
+    assert model.residual_penalty == 0.0
+    model.learn(100)  # past learning_starts (50): SB3's own update runs

@@ -296,3 +296,17 @@ def test_actor_burn_in_trains_only_the_critics_first(tmp_path):
     assert torch.equal(actor_0, initial_actor)  # frozen through the burn-in
     assert not torch.equal(critic_0, initial_critic)  # while the critics learnt
     assert not torch.equal(actor_1, actor_0)  # and the actor learns after it
+
+
+@pytest.mark.slow
+def test_quick_preset_walks_a_metre_and_beats_its_initial_theta(tmp_path, capsys):
+    """The issue's target for one seed (about 25 min on 2 cores): the best policy walks >= 1 m in
+    20 s on 5 fresh episodes without falling, and beats the return of its initial theta'."""
+    from arrl.cli.main import main
+
+    config = resolve_config("quick", video_seconds=0)
+    Trainer(config, tmp_path, show_progress=False).run()
+    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "5", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["walks_1m_without_falling"], report["best_distances"]
+    assert report["beats_initial_theta"]

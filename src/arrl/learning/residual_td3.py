@@ -19,6 +19,8 @@ from stable_baselines3 import TD3
 class ResidualTD3(TD3):
     """TD3 whose actor loss may carry ``residual_penalty * mean(a^2)`` (see the module docstring)."""
 
+    residual_penalty = 0.0  # class default: an agent saved by SB3's own TD3 loads as plain TD3
+
     def __init__(self, *args, residual_penalty: float = 0.0, **kwargs):
         if not residual_penalty >= 0:
             raise ValueError(f"residual_penalty must be >= 0, got {residual_penalty}")
