@@ -24,7 +24,7 @@ from arrl.learning.agents import DEFAULT_LEARNING_RATE, RLConfig, make_agent
 from arrl.learning.config import PRESETS, TrainConfig
 from arrl.learning.trainer import Trainer, make_env
 
-SB3_AGENTS = {"td3": "stable_baselines3:TD3", "sac": "stable_baselines3:SAC"}
+SB3_TD3 = "stable_baselines3:TD3"  # "td3" is the project's subclass; "sac" is SB3's already
 
 
 def _bare(config: TrainConfig) -> float:
@@ -34,7 +34,7 @@ def _bare(config: TrainConfig) -> float:
     # SB3's agent as it ships, with the same learning rate
     rl = replace(config.rl, residual_penalty=0.0,
                  learning_rate=config.rl.learning_rate or DEFAULT_LEARNING_RATE.get(config.agent))
-    model = make_agent(SB3_AGENTS.get(config.agent, config.agent), DummyVecEnv([lambda: env]), rl, seed=0,
+    model = make_agent(SB3_TD3 if config.agent == "td3" else config.agent, DummyVecEnv([lambda: env]), rl, seed=0,
                        total_steps=config.steps)
     start = time.perf_counter()
     model.learn(total_timesteps=config.steps)

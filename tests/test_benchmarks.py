@@ -27,3 +27,16 @@ def test_training_benchmark_reports_a_ratio():
     result = load("bench_train").run(steps=120, learning_starts=60, episode_steps=30, repeats=1)
     assert result["bare_sb3_steps_per_s"] > 0 and result["arrl_steps_per_s"] > 0
     assert result["optimiser_steps"] >= 3  # the ARRL side really tuned theta' while training
+
+
+def test_env_benchmark_reports_a_ratio():
+    result = load("bench_env").run(steps=100, repeats=1)
+    assert result["env_steps_per_s"] > 0 and result["raw_ticks_per_s"] > 0
+    assert result["ratio"] > 0 and result["ticks_per_step"] == 10
+
+
+def test_mpc_benchmark_reports_ratios():
+    result = load("bench_mpc").run(seconds=0.3, repeats=1)
+    assert result["bare_sim"]["real_time_factor"] > 0
+    for name in ("controller", "controller_legs_250Hz"):
+        assert result[name]["ratio_to_bare_sim"] > 1 and result[name]["mpc_solve_ms_median"] > 0

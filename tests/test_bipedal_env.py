@@ -1,8 +1,6 @@
 """The bipedal env: gymnasium API, determinism, the standing score, residual semantics, reward and termination."""
 
-import importlib.util
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -206,16 +204,6 @@ def test_transition_reset_stands_up_or_says_it_cannot():
     assert obs[1] == pytest.approx(info["pitch_ref"], abs=1e-6)
     _, _, terminated, _, _ = env.step(np.zeros(8))
     assert not terminated
-
-
-def test_env_benchmark_reports_a_ratio():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_env.py"
-    spec = importlib.util.spec_from_file_location("bench_env", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    result = bench.run(steps=100, repeats=1)
-    assert result["env_steps_per_s"] > 0 and result["raw_ticks_per_s"] > 0
-    assert result["ratio"] > 0 and result["ticks_per_step"] == 10
 
 
 def test_rgb_array_render():

@@ -1,7 +1,5 @@
 """Convex MPC parts: leg kinematics, the rigid-body model, the QP, gaits, swing curves, the controller."""
 
-import importlib.util
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -285,14 +283,3 @@ def test_command_is_ramped_and_validated(sim, stance):
     assert controller.ramped_command[2] == pytest.approx(cfg.max_yaw_acceleration * 0.26, abs=0.06)
     with pytest.raises(ValueError):
         controller.set_command(np.nan)
-
-
-def test_benchmark_reports_ratios():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_mpc.py"
-    spec = importlib.util.spec_from_file_location("bench_mpc", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    result = module.run(seconds=0.3, repeats=1)
-    assert result["bare_sim"]["real_time_factor"] > 0
-    for name in ("controller", "controller_legs_250Hz"):
-        assert result[name]["ratio_to_bare_sim"] > 1 and result[name]["mpc_solve_ms_median"] > 0

@@ -16,6 +16,16 @@ def sphere(theta):
     return float(np.sum(((theta - TARGET) / (HIGH - LOW)) ** 2))
 
 
+def ask_and_tell(opt, n):
+    """The next n asks, each told its sphere value."""
+    out = []
+    for _ in range(n):
+        theta = opt.ask()
+        out.append(theta)
+        opt.tell(sphere(theta))
+    return np.array(out)
+
+
 @pytest.mark.parametrize("name", sorted(OPTIMISERS))
 def test_asks_stay_in_bounds_and_improve(name):
     budget = 15 if name == "bo" else 40  # a Gaussian process fit per step: keep BO short
@@ -34,14 +44,7 @@ def test_asks_stay_in_bounds_and_improve(name):
 
 @pytest.mark.parametrize("name", sorted(OPTIMISERS))
 def test_same_seed_same_asks_and_pickle_continues(name):
-    def run(opt, n):
-        out = []
-        for _ in range(n):
-            theta = opt.ask()
-            out.append(theta)
-            opt.tell(sphere(theta))
-        return np.array(out)
-
+    run = ask_and_tell
     a, b = ThetaOptimiser(name, LOW, HIGH, 12, seed=3), ThetaOptimiser(name, LOW, HIGH, 12, seed=3)
     np.testing.assert_array_equal(run(a, 5), run(b, 5))
     c = pickle.loads(pickle.dumps(a))
@@ -56,14 +59,7 @@ def test_bad_names_and_tell_without_ask():
 
 
 def test_cma_restarts_are_seeded_pickle_and_improve():
-    def asks(opt, n):
-        out = []
-        for _ in range(n):
-            theta = opt.ask()
-            out.append(theta)
-            opt.tell(sphere(theta))
-        return np.array(out)
-
+    asks = ask_and_tell
     make = lambda restarts: ThetaOptimiser("cmaes", LOW, HIGH, 60, seed=1, sigma=0.5, restarts=restarts)  # noqa: E731
     multi = make(3)
     first = asks(multi, 6)

@@ -66,10 +66,13 @@ def cmd_evaluate(args) -> int:
 
     config, env, policy = load_best(args.run)
     best = run_episodes(env, policy, args.episodes, seed=args.seed)
-    env.set_theta(initial_theta(args.run))
+    start, main_phase_start = initial_theta(args.run), initial_theta(args.run, main_phase=True)
+    env.set_theta(start)
     initial = run_episodes(env, None, args.episodes, seed=args.seed)
-    env.set_theta(initial_theta(args.run, main_phase=True))
-    main_start = run_episodes(env, None, args.episodes, seed=args.seed)
+    main_start = initial
+    if not np.array_equal(main_phase_start, start):  # a black-box warm start moved it
+        env.set_theta(main_phase_start)
+        main_start = run_episodes(env, None, args.episodes, seed=args.seed)
     emit({
         "run": args.run,
         "family": config.family,

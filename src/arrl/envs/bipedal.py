@@ -157,6 +157,12 @@ class BipedalWalkEnv(gym.Env):
         return self.controller.pitch_ref
 
     @property
+    def settle_range(self) -> range:
+        """Settle tick counts a stance reset can draw: the only thing that differs between resets."""
+        low, high = self.config.settle_ticks
+        return range(low, high + 1)
+
+    @property
     def hind_offset(self) -> np.ndarray:
         """The policy's hind offsets (RR_hip, RL_hip, RR_knee, RL_knee), rad."""
         return self._hind_offset.copy()

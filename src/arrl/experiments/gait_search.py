@@ -20,7 +20,7 @@ import numpy as np
 from arrl.controllers.base_controller import as_theta, theta_bounds, theta_dict
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkEnv
-from arrl.experiments.rollout import RolloutConfig, run_episode, run_rollout, settle_range, summarise
+from arrl.experiments.rollout import RolloutConfig, run_episode, run_rollout, summarise
 from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
 
 FITNESSES = ("return", "distance")
@@ -76,7 +76,7 @@ def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), on_candidate=
     optimiser = ThetaOptimiser(config.optimiser, low, high, config.budget, config.seed,
                                theta0=config.theta0, sigma=config.sigma)
     env = BipedalWalkEnv(gait=config.gait, **config.env_kwargs)
-    settles = spread_settles(settle_range(env), config.episodes_per_candidate)
+    settles = spread_settles(env.settle_range, config.episodes_per_candidate)
     history = []
 
     def episodes_at(settle_counts, theta):
@@ -94,7 +94,7 @@ def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), on_candidate=
             if on_candidate is not None:
                 on_candidate(i, theta, fitness)
         finalists = sorted(history, key=lambda h: h["fitness"])[: config.finalists]
-        sweeps = [episodes_at(settle_range(env), np.array(list(h["theta"].values()))) for h in finalists]
+        sweeps = [episodes_at(env.settle_range, np.array(list(h["theta"].values()))) for h in finalists]
     finally:
         env.close()
     # no fall from any reset first, then the return

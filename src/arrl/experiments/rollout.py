@@ -123,11 +123,6 @@ def summarise(episodes: list[dict]) -> dict:
     }
 
 
-def settle_range(env) -> range:
-    lo, hi = env.config.settle_ticks
-    return range(lo, hi + 1)
-
-
 class _FirstEpisodeFilm:
     """Films the first episode at about 25 frames per simulated second."""
 
@@ -152,7 +147,7 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
     theta = config.resolved_theta()
     env = BipedalWalkEnv(gait=config.gait, theta=tuple(theta), **config.env_kwargs)
     if config.settle_sweep:
-        resets = [(config.seed, n) for n in settle_range(env)]
+        resets = [(config.seed, n) for n in env.settle_range]
     else:
         resets = [(config.seed + i, None) for i in range(config.episodes)]
     film = _FirstEpisodeFilm(config.video, env) if config.video else None

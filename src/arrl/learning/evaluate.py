@@ -48,8 +48,7 @@ def run_episodes(env, policy: Callable[[np.ndarray], np.ndarray] | None, episode
 def settle_sweep(env, policy: Callable[[np.ndarray], np.ndarray] | None, seed: int) -> dict:
     """One episode from every settle of the env's reset range: the reset states a policy can meet
     (the bipedal reset differs only by its settle; robustness is no fall from any of them)."""
-    low, high = env.config.settle_ticks
-    settles = list(range(low, high + 1))
+    settles = list(env.settle_range)
     return run_episodes(env, policy, len(settles), seed, settles=settles)
 
 
