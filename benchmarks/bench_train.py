@@ -1,14 +1,20 @@
-"""ARRL training throughput against the bare SB3 agent on the same environment, in one run.
+"""RL-phase throughput of training loops, in one run: env steps/s and return gained per wall-minute.
 
-    python benchmarks/bench_train.py [--steps 3000] [--learning-starts 1000] [--agent td3] [--json]
+    python benchmarks/bench_train.py [--seconds-scale 1.0] [--episode-steps 1000] [--json]
 
-bare : SB3's own ``TD3("MlpPolicy", env).learn(steps)`` on BipedalWalkEnv (base controller on,
-       theta' fixed), the paper's (256, 256) networks, one update per step after the warm-up.
-arrl : the project's Trainer on the same env and hyperparameters: its TD3 with the quick
-       preset's residual penalty, ThetaScheduler with a CMA optimiser told every episode
-       (H = 1, the worst case), metrics, progress callback.
-       Evaluations and checkpoints are pushed past the end so only training is timed.
-The ratio arrl/bare is what the ARRL issue asks for (>= 0.9).
+Every loop is the project's Trainer on the same env (Rose, additive residual, the quick preset's
+training profile randomised:0.1, theta' from the same seed, CMA told every 3 episodes), with no
+black-box warm start; evaluations are pushed to the end, where 3 deterministic episodes of the
+evaluation profile give the return reached. Loops:
+
+single_td3 : the landed loop: TD3, one env in the trainer's process, one (256, 256) update per step
+             (the baseline of every ratio);
+ppo_2envs  : the quick preset's: SB3 PPO, (128, 128), two envs in subprocesses, rollouts of 2 x 1024;
+td3_2envs  : TD3 with two envs in subprocesses and 0.5 gradient steps per env step (FastTD3's lever).
+
+Each gets a step budget in proportion to its expected speed, so each runs for a similar wall time.
+"return per wall-minute" is (final evaluation return - the return of the starting theta' alone on
+the same episodes) / training minutes.
 """
 
 from __future__ import annotations
@@ -16,72 +22,62 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
-import time
 
-from dataclasses import replace
+from arrl.envs.episodes import run_episodes
+from arrl.learning.config import resolve_config
+from arrl.learning.trainer import EVAL_SEED_OFFSET, Trainer, make_env
 
-from arrl.learning.agents import DEFAULT_LEARNING_RATE, RLConfig, make_agent
-from arrl.learning.config import PRESETS, TrainConfig
-from arrl.learning.trainer import Trainer, make_env
-
-SB3_TD3 = "stable_baselines3:TD3"  # "td3" is the project's subclass; "sac" is SB3's already
-
-
-def _bare(config: TrainConfig) -> float:
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    env = make_env(config)
-    # SB3's agent as it ships, with the same learning rate
-    rl = replace(config.rl, residual_penalty=0.0,
-                 learning_rate=config.rl.learning_rate or DEFAULT_LEARNING_RATE.get(config.agent))
-    model = make_agent(SB3_TD3 if config.agent == "td3" else config.agent, DummyVecEnv([lambda: env]), rl, seed=0,
-                       total_steps=config.steps)
-    start = time.perf_counter()
-    model.learn(total_timesteps=config.steps)
-    return config.steps / (time.perf_counter() - start)
+LOOPS = {
+    "single_td3": ({"agent": "td3", "n_envs": 1,
+                    "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256}}, 3_000),
+    "ppo_2envs": ({"agent": "ppo", "n_envs": 2}, 40_000),
+    "td3_2envs": ({"agent": "td3", "n_envs": 2, "rl": {"net_arch": (256, 256), "learning_starts": 1000,
+                                                        "batch_size": 256, "updates_per_env_step": 0.5}}, 5_000),
+}
 
 
-def _arrl(config: TrainConfig) -> tuple[float, int]:
+def _loop(name: str, scale: float, episode_steps: int) -> dict:
+    overrides, steps = LOOPS[name]
+    steps = max(int(steps * scale), 2 * episode_steps)
+    config = resolve_config("quick", bb_warmstart_episodes=0, steps=steps, eval_every=10 * steps,
+                            checkpoint_every=10 * steps, eval_episodes=3, optimiser_warmup_episodes=0,
+                            video_seconds=0, env_kwargs={"max_steps": episode_steps}, **overrides)
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(config, out, show_progress=False)
-        trainer.run()
-        return trainer.counters.main_steps / trainer.counters.train_seconds, trainer.env.optimiser_steps
+        summary = trainer.run()
+        start_env = make_env(config, config.eval_profile)
+        start_env.set_theta(trainer.scheduler.theta)  # the final theta' alone: what the residual added
+        alone = run_episodes(start_env, None, config.eval_episodes, seed=EVAL_SEED_OFFSET + config.seed)
+        final = summary["best_eval_return"]
+    minutes = trainer.counters.train_seconds / 60
+    return {"steps": trainer.counters.main_steps, "train_seconds": trainer.counters.train_seconds,
+            "env_steps_per_s": trainer.counters.main_steps / trainer.counters.train_seconds,
+            "final_eval_return": final, "theta_alone_return": alone["mean_return"],
+            "return_gain_per_minute": (final - alone["mean_return"]) / minutes}
 
 
-def run(steps: int = 3000, learning_starts: int = 1000, agent: str = "td3", episode_steps: int = 200,
-        repeats: int = 2) -> dict:
-    """Best of ``repeats`` interleaved runs of each, so a busy moment of the machine hits both alike."""
-    penalty = PRESETS["quick"]["rl"]["residual_penalty"] if agent == "td3" else 0.0
-    rl = RLConfig(learning_starts=learning_starts, residual_penalty=penalty)
-    config = TrainConfig(agent=agent, optimiser="cmaes", gait="rose", steps=steps, seed=0, episodes_per_update=1,
-                         optimiser_warmup_episodes=0, optimiser_budget=10 * steps, eval_every=10 * steps,
-                         checkpoint_every=10 * steps, eval_episodes=1, video_seconds=0, rl=rl,
-                         env_kwargs={"max_steps": episode_steps})
-    bare, arrl, told = 0.0, 0.0, 0
-    for _ in range(repeats):
-        bare = max(bare, _bare(config))
-        rate, told = _arrl(config)
-        arrl = max(arrl, rate)
-    return {"steps": steps, "learning_starts": learning_starts, "agent": agent,
-            "bare_sb3_steps_per_s": bare, "arrl_steps_per_s": arrl, "ratio": arrl / bare, "optimiser_steps": told}
+def run(seconds_scale: float = 1.0, episode_steps: int = 1000, loops=tuple(LOOPS)) -> dict:
+    results = {name: _loop(name, seconds_scale, episode_steps) for name in loops}
+    base = results["single_td3"]["env_steps_per_s"] if "single_td3" in results else None
+    for result in results.values():
+        result["steps_per_s_ratio"] = result["env_steps_per_s"] / base if base else None
+    return {"episode_steps": episode_steps, "loops": results}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--learning-starts", type=int, default=1000)
-    parser.add_argument("--agent", default="td3")
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--seconds-scale", type=float, default=1.0, help="scale every loop's step budget")
+    parser.add_argument("--episode-steps", type=int, default=1000)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    result = run(args.steps, args.learning_starts, args.agent, repeats=args.repeats)
+    result = run(args.seconds_scale, args.episode_steps)
     if args.json:
         print(json.dumps(result, indent=2))
         return
-    print(f"bare SB3 {args.agent}: {result['bare_sb3_steps_per_s']:8.1f} steps/s")
-    print(f"ARRL ({args.agent} + CMA, H=1): {result['arrl_steps_per_s']:8.1f} steps/s "
-          f"({result['optimiser_steps']} optimiser steps)")
-    print(f"ratio ARRL / bare: {result['ratio']:.3f}")
+    for name, r in result["loops"].items():
+        print(f"{name:11s} {r['env_steps_per_s']:8.1f} env steps/s  x{r['steps_per_s_ratio']:.2f}  "
+              f"{r['steps']:7d} steps in {r['train_seconds']:6.1f} s  eval return {r['final_eval_return']:7.1f} "
+              f"(theta' alone {r['theta_alone_return']:7.1f}, {r['return_gain_per_minute']:+.1f} per minute)")
 
 
 if __name__ == "__main__":

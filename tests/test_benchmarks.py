@@ -23,10 +23,13 @@ def test_simulator_benchmark_reports_ratios():
     assert result["ratio_50Hz"] > 0 and result["contacts"] >= 4
 
 
-def test_training_benchmark_reports_a_ratio():
-    result = load("bench_train").run(steps=120, learning_starts=60, episode_steps=30, repeats=1)
-    assert result["bare_sb3_steps_per_s"] > 0 and result["arrl_steps_per_s"] > 0
-    assert result["optimiser_steps"] >= 3  # the ARRL side really tuned theta' while training
+def test_training_benchmark_reports_ratios_against_the_single_env_loop():
+    result = load("bench_train").run(seconds_scale=0.004, episode_steps=30)
+    loops = result["loops"]
+    assert set(loops) == {"single_td3", "ppo_2envs", "td3_2envs"}
+    assert loops["single_td3"]["steps_per_s_ratio"] == 1.0
+    for r in loops.values():
+        assert r["env_steps_per_s"] > 0 and r["steps"] >= 60 and r["return_gain_per_minute"] == r["return_gain_per_minute"]
 
 
 def test_env_benchmark_reports_a_ratio():

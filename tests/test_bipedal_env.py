@@ -13,7 +13,7 @@ from arrl.envs.bipedal import OBSERVATION_NAMES, BipedalWalkEnv
 from arrl.robot.params import JOINT_NAMES
 
 PD_ONLY = (0.0, 0.0, 0.02, 0.002, 0.0, 0.0, 0.0)
-SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # SPEC 9's walking Sine gait
+SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # a walking Sine gait found by CMA
 
 
 def test_env_checker_passes_through_the_registry():
@@ -87,7 +87,7 @@ def test_reward_is_the_sum_of_its_terms_per_eq3():
 
 
 def test_reaching_a_target_range_costs_cost_l():
-    env = BipedalWalkEnv(gait=None, theta=PD_ONLY, residual_scale=1.0)
+    env = BipedalWalkEnv(gait=None, theta=PD_ONLY, residual_scale=1.0, residual_form="integrated")
     env.reset(seed=0)
     hit = []
     for _ in range(10):  # +0.4 rad a step on the FR abduction: past its range's top (0.8) in 3 steps
@@ -96,8 +96,34 @@ def test_reaching_a_target_range_costs_cost_l():
     assert hit[0] == 0.0 and hit[-1] == pytest.approx(-0.1)
 
 
+def test_additive_residual_moves_this_steps_targets_only():
+    env = BipedalWalkEnv(gait=None, theta=(0.0,) * 7, residual_form="additive")  # no PD, no gait
+    env.reset(seed=0)
+    sim = env.sim
+    rest = env.controller.stance_targets()
+    fr_hip, rr_hip, rl_knee = (JOINT_NAMES.index(n) for n in ("FR_hip", "RR_hip", "RL_knee"))
+    env.step(np.array([0, 0, 1, 0, 1, 0, 0, -1], np.float32))
+    q_des = sim.held_targets()
+    assert q_des[fr_hip] - rest[fr_hip] == pytest.approx(0.2 * 0.4)  # k_a on a front joint
+    assert q_des[rr_hip] - rest[rr_hip] == pytest.approx(0.2 * 0.75)  # k_h on a hind joint
+    assert q_des[rl_knee] - rest[rl_knee] == pytest.approx(-0.2 * 0.75)
+    env.step(np.zeros(8, np.float32))
+    np.testing.assert_allclose(sim.held_targets(), rest, atol=1e-12)  # nothing carried over
+    assert env.hind_offset == pytest.approx([0.0] * 4)
+
+
+def test_additive_residual_is_bounded_per_joint():
+    env = BipedalWalkEnv(gait=None, theta=(0.0,) * 7, residual_form="additive", hind_action_gain=5.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0, 0, 0, 0, 0, 0, 1, 1], np.float32))
+    knees = env.sim.held_targets()[[JOINT_NAMES.index("RR_knee"), JOINT_NAMES.index("RL_knee")]]
+    assert knees == pytest.approx([-0.05, -0.05])  # the knees' target range ends there
+    assert info["limit_hit"] and info["reward_terms"]["cost_l"] == pytest.approx(-0.1)
+
+
 def test_residual_semantics_front_increment_and_hind_offset():
-    env = BipedalWalkEnv(gait=None, theta=(0.0,) * 7)  # no PD: only the policy moves the arms
+    # no PD: only the policy moves the arms
+    env = BipedalWalkEnv(gait=None, theta=(0.0,) * 7, residual_form="integrated")
     env.reset(seed=0)
     sim = env.sim
     rest = env.controller.stance_targets()
@@ -123,7 +149,7 @@ def test_pure_rl_turns_the_base_controller_off():
 
 
 def test_hind_hips_only_has_six_actions():
-    env = BipedalWalkEnv(gait="sine", theta=SINE, hind_hips_only=True)
+    env = BipedalWalkEnv(gait="sine", theta=SINE, hind_hips_only=True, residual_form="integrated")
     assert env.action_space.shape == (6,)
     env.reset(seed=0)
     for _ in range(5):
@@ -133,7 +159,7 @@ def test_hind_hips_only_has_six_actions():
 
 
 def test_observed_gait_state_is_the_offsets_and_the_clock():
-    env = BipedalWalkEnv(gait="sine", theta=SINE, observe_gait_state=True)
+    env = BipedalWalkEnv(gait="sine", theta=SINE, observe_gait_state=True, residual_form="integrated")
     check_env(env, skip_render_check=True)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (20,) and obs[14:18] == pytest.approx(np.zeros(4))

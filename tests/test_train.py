@@ -96,18 +96,29 @@ class ActionRecorder(gym.Wrapper):
         return out
 
 
-def test_replay_buffer_holds_rl_actions_not_the_executed_sum(tmp_path):
+def _recording(monkeypatch, method: str, attribute: str) -> dict:
+    """Patch Trainer.<method> to wrap the env it builds (``attribute``) in an ActionRecorder."""
+    original = getattr(Trainer, method)
+    recorder = {}
+
+    def patched(self):
+        original(self)
+        if attribute == "bb_env":
+            recorder["env"] = self.bb_env = ActionRecorder(self.bb_env)
+        else:  # the monitored env inside the DummyVecEnv
+            monitor = self.vec_env.envs[0]
+            recorder["env"] = monitor.env = ActionRecorder(monitor.env)
+
+    monkeypatch.setattr(Trainer, method, patched)
+    return recorder
+
+
+def test_replay_buffer_holds_rl_actions_not_the_executed_sum(tmp_path, monkeypatch):
+    recorded = _recording(monkeypatch, "_make_model", "vec_env")
     trainer = Trainer(tiny(agent="td3", optimiser="cmaes", steps=120, eval_every=120, checkpoint_every=120),
                       tmp_path, show_progress=False)
-    trainer.run_dir.create()
-    trainer._fresh()
-    recorder = ActionRecorder(trainer.env.env)
-    trainer.env.env = recorder
-    trainer._open_logs()
-    from arrl.learning.progress import TrainProgress
-
-    trainer.progress = TrainProgress(1, "arrl", trainer.names, enabled=False)
-    trainer._learn()
+    trainer.run()
+    recorder = recorded["env"]
     n = len(recorder.actions)
     stored = trainer.model.replay_buffer.actions[:n, 0]
     np.testing.assert_allclose(stored, np.stack(recorder.actions), atol=1e-6)
@@ -118,27 +129,16 @@ def test_replay_buffer_holds_rl_actions_not_the_executed_sum(tmp_path):
 def test_pure_rl_runs_with_the_base_controller_off(tmp_path):
     trainer = Trainer(tiny(agent="td3", optimiser="none"), tmp_path, show_progress=False)
     trainer.run()
-    env = trainer.env.unwrapped
+    env = trainer.vec_env.envs[0].unwrapped
     assert env.base_controller_on is False and env.residual_scale == 1.0
     thetas = {tuple(float(r[k]) for k in r if k.startswith("theta_")) for r in read(tmp_path / "episodes.csv")}
     assert len(thetas) == 1 and not read(tmp_path / "optimiser.csv")
 
 
-def test_pure_black_box_never_calls_an_agent(tmp_path):
+def test_pure_black_box_never_calls_an_agent(tmp_path, monkeypatch):
+    recorder = _recording(monkeypatch, "_fresh", "bb_env")
     trainer = Trainer(tiny(agent="none", optimiser="cmaes"), tmp_path, show_progress=False)
-    recorder = {}
-    original = Trainer._fresh
-
-    def fresh(self):
-        original(self)
-        recorder["env"] = ActionRecorder(self.env.env)
-        self.env.env = recorder["env"]
-
-    Trainer._fresh = fresh
-    try:
-        trainer.run()
-    finally:
-        Trainer._fresh = original
+    trainer.run()
     assert trainer.model is None
     assert np.all(np.stack(recorder["env"].actions) == 0)
     episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
@@ -165,7 +165,8 @@ def test_bb_warm_start_then_arrl(tmp_path):
     assert len(warm) == 4
     assert [int(r["episode"]) for r in told[:4]] == [1, 2, 3, 4]  # one tell per warm-start episode
     # the agent's first 2 episodes hold the best theta' so far, untold; then a tell every H = 2
-    assert [int(r["episode"]) for r in told[4:7]] == [8, 10, 12]
+    assert len(episodes) == 4 + 360 // EPISODE
+    assert [int(r["episode"]) for r in told[4:]] == [8, 10]
     best_so_far = min(told[:4], key=lambda r: float(r["fitness"]))
     held = episodes[4]
     assert float(held["theta_omega"]) == pytest.approx(float(best_so_far["theta_omega"]), rel=0.05)
@@ -194,8 +195,15 @@ def test_evaluate_compares_the_best_policy_with_the_start_and_the_warm_start(tmp
             tmp_path, show_progress=False).run()
     assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert len(report["best_returns"]) == 2 and isinstance(report["beats_initial_theta"], bool)
-    assert "main_phase_theta_mean_return" in report
+    assert len(report["policy"]["returns"]) == 2 and isinstance(report["beats_initial_theta"], bool)
+    assert report["profile"] == "nominal"
+    share = report["residual_share"]
+    assert share["return"] == pytest.approx(report["policy"]["mean_return"] - report["theta_alone"]["mean_return"])
+    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2", "--profile", "low_friction", "--json"]) == 0
+    on_ice = json.loads(capsys.readouterr().out)
+    assert on_ice["profile"] == "low_friction" and on_ice["theta_alone"]["returns"] != report["theta_alone"]["returns"]
+    assert main(["evaluate", "--run", str(tmp_path), "--profile", "mars"]) == 2
+    assert "mars" in capsys.readouterr().err
     episodes = read(tmp_path / "episodes.csv")
     assert initial_theta(tmp_path)[1] == pytest.approx(float(episodes[0]["theta_omega"]))
     assert initial_theta(tmp_path, main_phase=True)[1] == pytest.approx(float(episodes[4]["theta_omega"]))
@@ -239,7 +247,13 @@ def test_invalid_configurations_are_refused():
     with pytest.raises(ValueError, match="trains nothing"):
         TrainConfig(agent="none", optimiser="none")
     with pytest.raises(ValueError):
-        TrainConfig(agent="ppo")
+        TrainConfig(agent="dqn")
+    with pytest.raises(ValueError, match="only for cmaes"):
+        TrainConfig(optimiser="tbpsa", optimiser_restarts=3)
+    with pytest.raises(ValueError, match="env_kwargs must not set profile"):
+        TrainConfig(env_kwargs={"profile": "nominal"})
+    with pytest.raises(ValueError, match="randomised"):
+        TrainConfig(profile="windy")
     with pytest.raises(ValueError):
         TrainConfig(optimiser="adam")
     with pytest.raises(ValueError):
@@ -254,7 +268,7 @@ def test_cli_refuses_bad_combinations_before_starting(tmp_path, capsys):
     from arrl.cli.main import main
 
     for argv in (["train", "--agent", "none", "--optimiser", "none"], ["train", "--steps", "0"],
-                 ["train", "--agent", "ppo"], ["train", "--gait", "hop"],
+                 ["train", "--agent", "dqn"], ["train", "--gait", "hop"],
                  ["train", "--resume"], ["train", "--config", str(tmp_path / "missing.json")]):
         assert main(argv + ["--out", str(tmp_path / "never")]) == 2
         err = capsys.readouterr().err
@@ -291,6 +305,7 @@ def test_actor_burn_in_trains_only_the_critics_first(tmp_path):
                     show_progress=False)
     fresh.run_dir.create()
     fresh._fresh()
+    fresh._make_model()
     initial_actor = torch.nn.utils.parameters_to_vector(fresh.model.actor.parameters())
     initial_critic = torch.nn.utils.parameters_to_vector(fresh.model.critic.parameters())
     assert torch.equal(actor_0, initial_actor)  # frozen through the burn-in
@@ -299,14 +314,64 @@ def test_actor_burn_in_trains_only_the_critics_first(tmp_path):
 
 
 @pytest.mark.slow
-def test_quick_preset_walks_a_metre_and_beats_its_initial_theta(tmp_path, capsys):
-    """The issue's target for one seed (about 25 min on 2 cores): the best policy walks >= 1 m in
-    20 s on 5 fresh episodes without falling, and beats the return of its initial theta'."""
+def test_quick_preset_meets_the_walking_targets(tmp_path, capsys):
+    """The ARRL issue's targets for one seed (about 30 min on 2 cores), 10 fresh episodes each:
+    on randomised:0.1 at most 1 fall and a residual that adds distance or saves falls over its
+    theta' alone; on nominal at least 1.5 m in 20 s without a fall."""
     from arrl.cli.main import main
 
     config = resolve_config("quick", video_seconds=0)
     Trainer(config, tmp_path, show_progress=False).run()
-    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "5", "--json"]) == 0
-    report = json.loads(capsys.readouterr().out)
-    assert report["walks_1m_without_falling"], report["best_distances"]
-    assert report["beats_initial_theta"]
+    reports = {}
+    for profile in ("randomised:0.1", "nominal"):
+        assert main(["evaluate", "--run", str(tmp_path), "--episodes", "10", "--profile", profile, "--json"]) == 0
+        reports[profile] = json.loads(capsys.readouterr().out)
+    randomised, nominal = reports["randomised:0.1"], reports["nominal"]
+    assert randomised["policy"]["falls"] <= 1, randomised["policy"]
+    share = randomised["residual_share"]
+    assert share["distance"] > 0 or share["falls"] < 0, share
+    assert nominal["policy"]["falls"] == 0 and nominal["policy"]["min_distance"] >= 1.5, nominal["policy"]
+
+
+TINY_OVERRIDES = {  # what a test shrinks of a preset: budgets, episode length, network sizes
+    "steps": 240, "eval_every": 120, "checkpoint_every": 120, "eval_episodes": 1, "video_seconds": 0,
+    "bb_warmstart_episodes": 2, "bb_warmstart_finalists": 1, "optimiser_warmup_episodes": 1, "optimiser_budget": 8,
+    "episodes_per_update": 1, "env_kwargs": {"max_steps": EPISODE},
+    "rl": {"learning_starts": 30, "batch_size": 16, "net_arch": (8, 8), "buffer_size": 1000, "n_steps": 32},
+}
+
+
+@pytest.mark.parametrize("preset", ["quick", "paper"])
+@pytest.mark.parametrize("agent", ["td3", "sac", "ppo", "none"])
+@pytest.mark.parametrize("optimiser", ["cmaes", "tbpsa", "bo"])
+def test_every_optimiser_with_every_agent_runs_under_both_presets(tmp_path, preset, agent, optimiser):
+    overrides = {**TINY_OVERRIDES, "n_envs": 1, "agent": agent, "optimiser": optimiser}
+    config = resolve_config(preset, **overrides)
+    assert config.optimiser_restarts == (PRESET_RESTARTS[preset] if optimiser == "cmaes" else 1)
+    summary = Trainer(config, tmp_path, show_progress=False).run()
+    assert summary["optimiser_steps"] > 0 and read(tmp_path / "evals.csv")
+
+
+PRESET_RESTARTS = {"quick": 3, "paper": 1}
+
+
+def test_parallel_envs_feed_one_agent_and_keep_the_tells_honest(tmp_path):
+    config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, profile="randomised:0.1",
+                  rl={"n_steps": 40, "batch_size": 16})
+    summary = Trainer(config, tmp_path, show_progress=False).run()
+    assert summary["main_steps"] >= 480
+    episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
+    assert told
+    for row in told:  # each tell's returns are those of episodes that ran with the told theta'
+        ran = [float(r["return"]) for r in episodes
+               if int(r["episode"]) < int(row["episode"]) and r["theta_omega"] == row["theta_omega"]]
+        assert len(ran) >= 2 and -float(row["fitness"]) == pytest.approx(np.mean(ran[-2:]))
+
+
+def test_parallel_envs_same_seed_same_metrics(tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=240, seed=5, rl={"n_steps": 40, "batch_size": 16})
+        Trainer(config, tmp_path / name, show_progress=False).run()
+        runs.append([deterministic_columns(read(tmp_path / name / f)) for f in ("episodes.csv", "evals.csv")])
+    assert runs[0] == runs[1]

@@ -10,14 +10,20 @@ from arrl.cli.common import CliError, emit, positive_int
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train", help="train ARRL / pure RL / pure black-box (no arguments: the quick preset)",
-        description="Without arguments: the quick preset (ARRL, TD3 + CMA, Rose, about 25 min on 2 cores).",
+        description="Without arguments: the quick preset (ARRL, PPO + CMA, Rose, additive residual, "
+                    "trained on randomised:0.1; about 30 min on 2 cores).",
     )
     p.add_argument("--preset", choices=("quick", "paper"), default="quick", help="base settings (default quick)")
-    p.add_argument("--agent", help="td3 | sac | none | module:Class (any SB3-API off-policy agent)")
+    p.add_argument("--agent", help="td3 | sac | ppo | none | module:Class (any SB3-API agent)")
     p.add_argument("--optimiser", help="cmaes | tbpsa | bo | none")
     p.add_argument("--gait", help="line | sine | rose | triangle")
     p.add_argument("--steps", type=positive_int, help="env steps of the main phase (t_max)")
     p.add_argument("--seed", type=int, help="seed of everything (default 0)")
+    p.add_argument("--residual-form", choices=("additive", "integrated"),
+                   help="additive: the paper's a' = pi + pi_theta'; integrated: the original code's hind offsets")
+    p.add_argument("--profile", help="reality-gap profile of the training envs (nominal, randomised:R, ...)")
+    p.add_argument("--eval-profile", help="profile of the evaluations that pick the best policy")
+    p.add_argument("--n-envs", type=positive_int, help="training envs of the RL phase (one subprocess each)")
     p.add_argument("--out", help="run folder (default runs/<preset>-<agent>-<optimiser>-<gait>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run folder's last checkpoint")
     p.add_argument("--config", help="JSON file of TrainConfig fields (nested 'rl' for RL settings)")
@@ -25,8 +31,13 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_train)
 
-    p = subparsers.add_parser("evaluate", help="evaluate a run's best policy on fresh episodes")
+    p = subparsers.add_parser(
+        "evaluate", help="a run's best policy beside its theta' alone, on fresh episodes of any profile",
+        description="Rows: the policy; its theta' alone (zero residual); the theta' the RL phase started "
+                    "from; the initial theta'. Same episodes (and, on a randomised profile, the same robots) for all.")
     p.add_argument("--run", required=True, help="run folder")
+    p.add_argument("--profile", help="reality-gap profile (default: the run's evaluation profile); "
+                                     "nominal, randomised:R, or a fixed one of arrl/robots/profiles.toml")
     p.add_argument("--episodes", type=positive_int, default=5)
     p.add_argument("--seed", type=int, default=12345, help="seed of the first fresh episode")
     p.add_argument("--json", action="store_true")
@@ -46,7 +57,8 @@ def cmd_train(args) -> int:
         config = load_run_config(args.out)  # the run's own config is authoritative
     else:
         config = resolve_config(args.preset, args.config, agent=args.agent, optimiser=args.optimiser,
-                                gait=args.gait, steps=args.steps, seed=args.seed)
+                                gait=args.gait, steps=args.steps, seed=args.seed, residual_form=args.residual_form,
+                                profile=args.profile, eval_profile=args.eval_profile, n_envs=args.n_envs)
     out = args.out or f"runs/{args.preset}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
     if not args.resume and Path(out, "config.json").exists():
         raise CliError(f"{out} already holds a run; use --resume or another --out")
@@ -59,35 +71,27 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    import numpy as np
+    from arrl.experiments.evaluate import evaluate_run, evaluation_table
 
-    from arrl.experiments.policy import initial_theta, load_best
-    from arrl.learning.evaluate import run_episodes
+    if not Path(args.run, "config.json").is_file():
+        raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
+    report = evaluate_run(args.run, args.profile, args.episodes, args.seed)
+    if args.json:
+        emit(report, True)
+        return 0
+    from rich.console import Console
+    from rich.table import Table
 
-    config, env, policy = load_best(args.run)
-    best = run_episodes(env, policy, args.episodes, seed=args.seed)
-    start, main_phase_start = initial_theta(args.run), initial_theta(args.run, main_phase=True)
-    env.set_theta(start)
-    initial = run_episodes(env, None, args.episodes, seed=args.seed)
-    main_start = initial
-    if not np.array_equal(main_phase_start, start):  # a black-box warm start moved it
-        env.set_theta(main_phase_start)
-        main_start = run_episodes(env, None, args.episodes, seed=args.seed)
-    emit({
-        "run": args.run,
-        "family": config.family,
-        "episodes": args.episodes,
-        "best_returns": best["returns"],
-        "best_mean_return": best["mean_return"],
-        "best_distances": best["distances"],
-        "best_mean_distance": best["mean_distance"],
-        "best_fell": best["fell"],
-        "initial_theta_mean_return": initial["mean_return"],
-        "initial_theta_mean_distance": initial["mean_distance"],
-        "beats_initial_theta": bool(best["mean_return"] > initial["mean_return"]),
-        # after a black-box warm start: what the agent started from (its theta', zero residual)
-        "main_phase_theta_mean_return": main_start["mean_return"],
-        "main_phase_theta_mean_distance": main_start["mean_distance"],
-        "walks_1m_without_falling": bool(np.all(np.array(best["distances"]) >= 1.0) and not any(best["fell"])),
-    }, args.json, title=f"evaluate {args.run}")
+    table = Table(title=f"{args.run} on {report['profile']} ({report['episodes']} episodes, seed {report['seed']})")
+    for column in ("", "mean return", "mean distance (m)", "min distance (m)", "falls", "mean steps"):
+        table.add_column(column, justify="left" if not column else "right")
+    for name, ret, dist, min_dist, falls, steps in evaluation_table(report):
+        table.add_row(name, f"{ret:.1f}", f"{dist:.3f}", f"{min_dist:.3f}", falls, f"{steps:.0f}")
+    console = Console()
+    console.print(table)
+    share, gain = report["residual_share"], report["rl_phase_gain"]
+    console.print(f"residual's share (policy - theta' alone): return {share['return']:+.1f}, "
+                  f"distance {share['distance']:+.3f} m, falls {share['falls']:+d}")
+    console.print(f"RL phase's gain (policy - its start): return {gain['return']:+.1f}, "
+                  f"distance {gain['distance']:+.3f} m, falls {gain['falls']:+d}")
     return 0

@@ -1,4 +1,4 @@
-"""The bipedal base controller pi_theta' (paper section III-B, SPEC 3): PD balance on the front
+"""The bipedal base controller pi_theta' (paper section III-B): PD balance on the front
 legs plus an open-loop gait on the hind legs, parameterised by
 
     theta' = {A/omega, omega, Kpp, Kdp, Kpy, Kdy, dx}.
@@ -127,7 +127,7 @@ def random_theta(gait: str | None, rng: np.random.Generator) -> np.ndarray:
 
 
 def gait_shape(gait: str | None, theta) -> GaitShape:
-    """The gait cycle's shape: A = clip(A_over_omega * omega / 500, A_min, A_max), omega, dx (SPEC 3)."""
+    """The gait cycle's shape: A = clip(A_over_omega * omega / 500, A_min, A_max), omega, dx (paper section III-B; the original code)."""
     rho, omega, *_, dx = np.asarray(theta, float)
     a_min, a_max = AMPLITUDE_RANGE[_gait_key(gait)]
     amplitude = float(np.clip(rho * omega / ORIGINAL_TICKS_PER_SECOND, a_min, a_max))
@@ -253,7 +253,7 @@ class BaseController:
         u_abd = -(kpy * rpy[2] + kdy * yaw_rate)
         return np.array([self._abd_sign[0] * u_abd, self._abd_sign[1] * u_abd, u_hip, u_hip])
 
-    def step(self, state, n_ticks: int, front_residual=None, hind_offset=None) -> np.ndarray:
+    def step(self, state, n_ticks: int, front_residual=None, hind_offset=None, front_target=None) -> np.ndarray:
         """Joint targets (n_ticks, 12) for the next policy step; sets :attr:`limit_hit`.
 
         Args:
@@ -261,6 +261,8 @@ class BaseController:
             n_ticks: physics ticks in the step.
             front_residual: (4,) rad added to the front increments (FR_abad, FL_abad, FR_hip, FL_hip).
             hind_offset: (4,) rad added to the hind targets (RR_hip, RL_hip, RR_knee, RL_knee).
+            front_target: (4,) rad added to this step's front targets only (the additive residual):
+                unlike ``front_residual`` it does not enter the front reference the next step builds on.
         """
         increment = self.balance_increments(state.rpy, state.omega_world)
         if front_residual is not None:
@@ -271,13 +273,19 @@ class BaseController:
             limit = self.config.front_offset_limit
             offset = self.config.front_leak * self._front_offset + increment
             front = self._front_rest + np.minimum(np.maximum(offset, -limit), limit)
+        reference = front
+        if front_target is not None:
+            front = front + front_target
         # front legs and hind abductions: one row for the whole step
         row = self._row
         row[FRONT_INDEX] = front
         row[FRONT_KNEE_INDEX] = front_knee_from_hip(front[2:])
         hit = bool((row <= self._low).any() or (row >= self._high).any())
         np.minimum(np.maximum(row, self._low, out=row), self._high, out=row)
-        self._front_offset = row[FRONT_INDEX] - self._front_rest  # what was sent is what the next step builds on
+        if front_target is None:
+            self._front_offset = row[FRONT_INDEX] - self._front_rest  # what was sent is what the next step builds on
+        else:  # the reference without this step's additive residual, bounded like the targets
+            self._front_offset = np.clip(reference, self._low[FRONT_INDEX], self._high[FRONT_INDEX]) - self._front_rest
         # hind hips and knees: the gait, tick by tick
         hind = self._gait.targets(n_ticks) if self._gait else self._hind_stance
         if hind_offset is not None:

@@ -1,14 +1,23 @@
-"""Bipedal walking as a gymnasium env (paper section III-A, SPEC 3), ``arrl/BipedalWalk-v0``.
+"""Bipedal walking as a gymnasium env (paper section III-A), ``arrl/BipedalWalk-v0``.
 
 State (14): roll, pitch, yaw; world angular velocity (3); FR, FL abduction, the four hips, RR, RL
 knee. Action (8, in [-1, 1]): the same eight joints (``hind_hips_only``: the first six, as the
-original code). ARRL executes a' = residual_scale * pi(s) + pi_theta'(s):
-  front joints: the policy adds k_a * a to the front increment of pi_theta' (its PD terms),
-      summed into the front reference angle (see :mod:`arrl.controllers.base_controller`);
-  hind joints: the policy moves an offset, offset += k_o * a clipped to +-0.6 rad, added to the
+original code). ARRL executes a' = residual_scale * pi(s) + pi_theta'(s), in one of two forms
+(``residual_form``):
+  "additive" (the paper's equation, section III-C): this step's residual is added to the joint
+      targets of pi_theta', k_a * a on the front joints and k_h * a on the hind ones, nothing
+      carried over to the next step;
+  "integrated" (the original code): the front residual k_a * a joins the front PD increment,
+      summed into the front reference angle (see :mod:`arrl.controllers.base_controller`), and
+      the hind residual moves an offset, offset += k_o * a clipped to +-0.6 rad, added to the
       gait target of pi_theta'.
 Every target is clipped to a per-joint range inside the hard limits; reaching it costs cost_l.
 ``base_controller=False`` is pure RL: no gait, no PD, residual_scale 1.
+
+The robot is a :class:`~arrl.robots.sim_robot.SimRobot` under a reality-gap ``profile``
+(``"nominal"``, ``"randomised:R"`` drawn per episode, or a fixed evaluation profile): the
+controller and the policy read its sensors (bias, noise, encoder offsets, latency), the reward
+and the termination the true physics.
 
 Reward (paper eq. 3): r = height - 0.25 max|a_front| + distance - cost_l + 0.5, with distance the
 torso's x from the episode start paid every step (the original) and a the policy's action.
@@ -35,9 +44,10 @@ from arrl.controllers.gaits import check_gait
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
 from arrl.robot.poses import biped_stance
-from arrl.sim.simulator import Simulator
+from arrl.robots.sim_robot import SimRobot
 
 RESET_MODES = ("stance", "transition")
+RESIDUAL_FORMS = ("additive", "integrated")
 OBSERVATION_NAMES = ("roll", "pitch", "yaw", "omega_x", "omega_y", "omega_z") + STATE_JOINTS
 MAX_ANGULAR_SPEED = 100.0  # rad/s, observation bound; only a diverging simulation gets there
 
@@ -51,11 +61,14 @@ class BipedalWalkConfig:
     base_controller: bool = True  # False: pure RL (no gait, no PD; the agent drives all 8 joints)
     residual_scale: float | None = None  # weight of the policy in a'; None: 0.2 with the base controller, else 1
     hind_hips_only: bool = False  # 6-dim action without the hind knees (the original code)
+    residual_form: str = "additive"  # "additive": the paper's a' = pi + pi_theta'; "integrated": the original's hind offsets
+    profile: str = "nominal"  # reality-gap profile (arrl/robots/profiles.toml): nominal, randomised:R, or a fixed one
     # append the policy's hind offsets (4) and the gait clock (sin, cos of the cycle phase) to the
     # paper's 14-dim state: the offsets integrate past actions, so without them the task is not Markov
     observe_gait_state: bool = False
     front_action_gain: float = 0.4  # k_a, rad per unit action on a front joint
-    hind_offset_gain: float = 0.1  # k_o, rad per unit action added to a hind offset each step
+    hind_action_gain: float = 0.75  # k_h, rad per unit action on a hind target (additive form; x 0.2 = 0.15 rad)
+    hind_offset_gain: float = 0.1  # k_o, rad per unit action added to a hind offset each step (integrated form)
     hind_offset_limit: float = 0.6  # rad, bound of the hind offsets
     height_weight: float = 1.0  # reward per m of torso height
     front_action_weight: float = 0.25  # penalty per unit of max|a_front|
@@ -75,6 +88,11 @@ class BipedalWalkConfig:
     def __post_init__(self):
         gait = check_gait(self.gait)
         object.__setattr__(self, "gait", gait)
+        if self.residual_form not in RESIDUAL_FORMS:
+            raise ValueError(f"residual_form must be one of {', '.join(RESIDUAL_FORMS)}, got {self.residual_form!r}")
+        from arrl.robots.profiles import get_profile
+
+        get_profile(self.profile)  # an unknown name fails here, with the valid ones listed
         if self.reset_mode not in RESET_MODES:
             raise ValueError(f"reset_mode must be one of {', '.join(RESET_MODES)}, got {self.reset_mode!r}")
         if self.residual_scale is not None and not self.residual_scale >= 0:
@@ -84,7 +102,7 @@ class BipedalWalkConfig:
         lo, hi = self.settle_ticks
         if not 0 <= lo <= hi:
             raise ValueError(f"settle_ticks must be 0 <= low <= high, got {self.settle_ticks}")
-        for name in ("pitch_limit", "policy_dt", "hind_offset_limit"):
+        for name in ("pitch_limit", "policy_dt", "hind_offset_limit", "hind_action_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.theta is not None:
@@ -113,7 +131,8 @@ class BipedalWalkEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
-        self.sim = Simulator(config.params, config.model_options)
+        self.robot = SimRobot(config.params, config.model_options, config.profile)
+        self.sim = self.robot.sim
         self.ticks_per_step = max(1, self.sim.ticks(config.policy_dt))
         self.metadata = {**self.metadata, "render_fps": round(1.0 / (self.ticks_per_step * self.sim.dt))}
         self._pose = biped_stance(config.controller.k, config.controller.knee, config.params)
@@ -137,7 +156,8 @@ class BipedalWalkEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self._action = np.zeros(8)
         self._hind_offset = np.zeros(4)
-        self._state = None
+        self._state = None  # what the sensors report (controller and policy)
+        self._true_pitch_ref = 0.0
         self._x_start = 0.0
         self._steps = 0
         self._renderer = None
@@ -151,6 +171,15 @@ class BipedalWalkEnv(gym.Env):
     def set_theta(self, theta) -> None:
         """Use ``theta`` (array or {name: value}) from the next reset; ignored with the base controller off."""
         self._theta = as_theta(theta, self.config.gait)
+
+    def apply_theta_now(self) -> None:
+        """Start the episode just reset over with the theta' set since (before its first step only):
+        a VecEnv resets an env inside the step that ends its episode, before the trainer can set
+        the next theta'; this gives that next episode the new theta' all the same."""
+        if self._state is None or self._steps:
+            raise RuntimeError("apply_theta_now() only between reset() and the first step()")
+        self.controller.set_theta(self._theta if self.base_controller_on else np.zeros_like(self._theta))
+        self.controller.reset(pitch_ref=self.controller.pitch_ref)
 
     @property
     def pitch_ref(self) -> float:
@@ -175,25 +204,32 @@ class BipedalWalkEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         settle = options.get("settle_ticks")
+        kp, kd = self.config.model_options.default_kp, self.config.model_options.default_kd
         if options.get("from_current_state"):
-            self.sim.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+            self.robot.set_gains(kp, kd)
             info = {}
-        elif self.config.reset_mode == "transition":
-            info = self._stand_up_from_quadruped()
         else:
-            info = self._spawn_in_stance(settle)
-        self._state = self.sim.state()
+            self.robot.new_episode(self.np_random)  # this episode's robot (nominal: nothing drawn)
+            if self.config.reset_mode == "transition":
+                info = self._stand_up_from_quadruped()
+            else:
+                info = self._spawn_in_stance(settle)
+        true = self.robot.true_state()
+        self._state = self.robot.read_state(true)
         self.controller.set_theta(self._theta if self.base_controller_on else np.zeros_like(self._theta))
-        self.controller.reset(pitch_ref=self._state.pitch)  # the pitch when the stand-up just finished
+        self.controller.reset(pitch_ref=self._state.pitch)  # the pitch the sensors read when the stand-up ended
+        self._true_pitch_ref = true.pitch
         self._hind_offset[:] = 0.0
-        self._x_start = float(self._state.base_pos[0])
+        self._x_start = float(true.base_pos[0])
         self._steps = 0
-        return self._observation(), {"pitch_ref": self.controller.pitch_ref, "x": self._x_start, **info}
+        return self._observation(), {"pitch_ref": self.controller.pitch_ref, "x": self._x_start,
+                                     "latency_steps": self.robot.latency_steps, **info}
 
     def _spawn_in_stance(self, settle: int | None = None) -> dict:
         pose = self._pose
+        # gains first: the reset holds the stance with the current gains (and a latency queue starts from that hold)
+        self.robot.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
         self.sim.reset(pose.q, pose.base_pos, pose.base_quat)
-        self.sim.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
         lo, hi = self.config.settle_ticks
         settle = int(self.np_random.integers(lo, hi + 1)) if settle is None else int(settle)
         if settle < 0:
@@ -203,11 +239,11 @@ class BipedalWalkEnv(gym.Env):
         return {"settle_ticks": settle}
 
     def _stand_up_from_quadruped(self) -> dict:
-        """Settle on four legs from a perturbed start, then the quadruped -> bipedal transition (SPEC 4)."""
+        """Settle on four legs from a perturbed start, then the quadruped -> bipedal transition (paper section II)."""
         from arrl.modes.transition import stand_up
 
         result = stand_up(self.sim, rng=self.np_random)
-        self.sim.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+        self.robot.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
         self.sim.command(result.final_targets)
         return {"transition_success": result.success, "transition_duration": result.duration}
 
@@ -217,13 +253,18 @@ class BipedalWalkEnv(gym.Env):
         a[: self.action_space.shape[0]] = np.asarray(action, float).reshape(-1)
         np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
         scale = self.residual_scale
-        front_residual = scale * c.front_action_gain * a[:4]
-        offset = self._hind_offset + scale * c.hind_offset_gain * a[4:]
-        self._hind_offset = np.minimum(np.maximum(offset, -c.hind_offset_limit), c.hind_offset_limit)
-        targets = self.controller.step(self._state, self.ticks_per_step, front_residual, self._hind_offset)
-        self.sim.step_ctrl_sequence(self.sim.position_targets_to_ctrl(targets))
+        front = scale * c.front_action_gain * a[:4]
+        if c.residual_form == "additive":
+            hind = scale * c.hind_action_gain * a[4:]
+            targets = self.controller.step(self._state, self.ticks_per_step, hind_offset=hind, front_target=front)
+        else:
+            offset = self._hind_offset + scale * c.hind_offset_gain * a[4:]
+            self._hind_offset = np.minimum(np.maximum(offset, -c.hind_offset_limit), c.hind_offset_limit)
+            targets = self.controller.step(self._state, self.ticks_per_step, front, self._hind_offset)
+        self.robot.send(targets)
         self._steps += 1
-        state = self._state = self.sim.state()
+        state = self.robot.true_state()
+        self._state = self.robot.read_state(state)
 
         x = float(state.base_pos[0])
         distance = x - self._x_start
@@ -235,7 +276,7 @@ class BipedalWalkEnv(gym.Env):
             "alive": c.alive_bonus,
         }
         reward = float(sum(terms.values()))
-        pitch_error = state.pitch - self.controller.pitch_ref
+        pitch_error = state.pitch - self._true_pitch_ref
         terminated = bool(abs(pitch_error) > c.pitch_limit or state.height < c.min_height or not state.finite)
         truncated = self._steps >= c.max_steps and not terminated
         info = {
@@ -252,7 +293,7 @@ class BipedalWalkEnv(gym.Env):
         return self._observation(), reward, terminated, truncated, info
 
     def graceful_stop(self, seconds: float = 2.0, on_step=None) -> np.ndarray:
-        """SPEC 4: bring walking to rest before the robot goes back onto four legs.
+        """Graceful stop (paper section III-E): bring walking to rest before the robot goes back onto four legs.
 
         Over ``seconds`` the gait's swing, the policy's hind offsets and the PD balance terms
         fade linearly to zero (targets blend from pi_theta' toward the stance), the residual is
@@ -268,8 +309,8 @@ class BipedalWalkEnv(gym.Env):
             weight = 1.0 - (k + 1) / n_steps  # of everything walking adds to the stance
             walking = self.controller.step(self._state, self.ticks_per_step, None, self._hind_offset)
             targets = stance + weight * (walking - stance)
-            self.sim.step_ctrl_sequence(self.sim.position_targets_to_ctrl(targets))
-            self._state = self.sim.state()
+            self.robot.send(targets)
+            self._state = self.robot.read_state()
             if on_step is not None:
                 on_step()
         return targets[-1].copy()

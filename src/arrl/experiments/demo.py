@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
+from arrl.envs.episodes import run_episode
 from arrl.modes.transition import biped_to_quad, quad_to_biped, settle_in_stance
 
 # the shipped default: a theta' found by `arrl gait-search` (command and figures in assets/theta/README.md)
@@ -31,7 +32,7 @@ class DemoConfig:
     trot_timeout: float = 8.0  # s; the trot phase fails if the distance is not reached by then
     stop_timeout: float = 4.0  # s to settle after the stop command
     walk_seconds: float = 20.0  # s of bipedal walking at most (the episode length)
-    stop_seconds: float = 2.0  # s of graceful stop: gait, residual and PD terms fade out (SPEC 4)
+    stop_seconds: float = 2.0  # s of graceful stop: gait, residual and PD terms fade out (paper section III-E)
     trot_on_seconds: float = 3.0  # s of trotting after standing back on four legs
     perturbation: float = 0.03  # rad, initial joint perturbation
     sample_seconds: float = 0.02  # timeline resolution
@@ -130,19 +131,12 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
 
         # 4. bipedal walking, from the state the transition left
         rec.mode = "walk"
-        obs, info = env.reset(seed=config.seed, options={"from_current_state": True})
-        x_walk = float(info["x"])
-        steps, terminated, truncated = 0, False, False
         max_steps = int(round(config.walk_seconds / (env.ticks_per_step * sim.dt)))
-        zero = np.zeros(env.action_space.shape, np.float32)
-        total = 0.0
-        while not (terminated or truncated) and steps < max_steps:
-            obs, reward, terminated, truncated, info = env.step(zero if policy is None else policy(obs))
-            total += float(reward)
-            steps += 1
-            rec.sample()
-        phases["walk"] = {"success": bool(not terminated), "seconds": steps * env.ticks_per_step * sim.dt,
-                          "distance": float(sim.state().base_pos[0]) - x_walk, "return": total}
+        walk = run_episode(env, policy, seed=config.seed, options={"from_current_state": True},
+                           on_step=lambda _env, _info: rec.sample(), max_steps=max_steps)
+        terminated = walk["fell"]
+        phases["walk"] = {"success": not terminated, "seconds": walk["steps"] * env.ticks_per_step * sim.dt,
+                          "distance": walk["distance"], "return": walk["return"]}
 
         # 5. graceful stop and bipedal -> quadruped
         rec.mode = "to_quad"

@@ -1,4 +1,4 @@
-"""Black-box search of theta' for one gait with zero residual (pure black-box, SPEC 5, H = 1).
+"""Black-box search of theta' for one gait with zero residual (pure black-box, paper section III-D, H = 1).
 
 Each candidate theta' from the optimiser (nevergrad CMA by default, in the unit cube of the
 ranges) runs ``episodes_per_candidate`` episodes of the bipedal env whose reset settles are
@@ -20,7 +20,8 @@ import numpy as np
 from arrl.controllers.base_controller import as_theta, theta_bounds, theta_dict
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkEnv
-from arrl.experiments.rollout import RolloutConfig, run_episode, run_rollout, summarise
+from arrl.envs.episodes import run_episode, summarise
+from arrl.experiments.rollout import RolloutConfig, run_rollout
 from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
 
 FITNESSES = ("return", "distance")
@@ -81,7 +82,7 @@ def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), on_candidate=
 
     def episodes_at(settle_counts, theta):
         env.set_theta(theta)
-        return summarise([run_episode(env, config.seed, n) for n in settle_counts])
+        return summarise([run_episode(env, None, config.seed, n) for n in settle_counts])
 
     try:
         for i in range(config.budget):

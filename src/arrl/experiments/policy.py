@@ -18,8 +18,9 @@ def load_run_config(run: str | Path) -> TrainConfig:
     return TrainConfig(**json.loads(path.read_text()))
 
 
-def load_best(run: str | Path):
-    """(config, env with the best theta', policy or None) of a run folder."""
+def load_best(run: str | Path, profile: str | None = None):
+    """(config, env with the best theta', policy or None) of a run folder; the env runs on
+    ``profile`` (None: the run's training profile)."""
     run = Path(run)
     config = load_run_config(run)
     best = run / "best" / "theta.json"
@@ -28,12 +29,12 @@ def load_best(run: str | Path):
     saved = json.loads(best.read_text())
     from arrl.controllers.base_controller import THETA_NAMES
 
-    env = make_env(config)
+    env = make_env(config, profile)
     env.set_theta(np.array([saved["theta"][n] for n in THETA_NAMES]))
     policy = None
     if (run / "best" / "agent.zip").exists():
         from arrl.learning.agents import resolve_agent_class
-        from arrl.learning.evaluate import sb3_policy
+        from arrl.envs.episodes import sb3_policy
 
         policy = sb3_policy(resolve_agent_class(config.agent).load(run / "best" / "agent.zip", device="cpu"))
     return config, env, policy

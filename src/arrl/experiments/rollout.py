@@ -23,6 +23,7 @@ import numpy as np
 from arrl.controllers.base_controller import as_theta, random_theta, theta_bounds, theta_dict
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkEnv
+from arrl.envs.episodes import run_episode, summarise
 
 
 def read_params_file(path: str | Path) -> tuple[str | None, np.ndarray]:
@@ -84,45 +85,6 @@ class RolloutConfig:
         return (low + high) / 2
 
 
-def run_episode(env, seed: int, settle_ticks: int | None = None, on_step=None) -> dict:
-    """One episode of the base controller alone (zero residual): return, distance, steps, fall, reward terms."""
-    options = None if settle_ticks is None else {"settle_ticks": settle_ticks}
-    env.reset(seed=seed, options=options)
-    zero = np.zeros(env.action_space.shape, env.action_space.dtype)
-    total, steps, terms = 0.0, 0, {}
-    terminated = truncated = False
-    while not (terminated or truncated):
-        _, reward, terminated, truncated, info = env.step(zero)
-        total += reward
-        steps += 1
-        for name, value in info["reward_terms"].items():
-            terms[name] = terms.get(name, 0.0) + value
-        if on_step is not None:
-            on_step(env, info)
-    return {"return": total, "distance": info["distance"], "steps": steps, "fell": bool(terminated), "terms": terms}
-
-
-def summarise(episodes: list[dict]) -> dict:
-    """Mean and spread over episodes from :func:`run_episode`."""
-    returns = [e["return"] for e in episodes]
-    distances = [e["distance"] for e in episodes]
-    steps = [e["steps"] for e in episodes]
-    return {
-        "episodes": len(episodes),
-        "mean_return": float(np.mean(returns)),
-        "std_return": float(np.std(returns)),
-        "mean_distance": float(np.mean(distances)),
-        "std_distance": float(np.std(distances)),
-        "mean_steps": float(np.mean(steps)),
-        "min_steps": int(np.min(steps)),
-        "falls": int(sum(e["fell"] for e in episodes)),
-        "reward_terms": {name: float(np.mean([e["terms"][name] for e in episodes])) for name in episodes[0]["terms"]},
-        "returns": returns,
-        "distances": distances,
-        "steps": steps,
-    }
-
-
 class _FirstEpisodeFilm:
     """Films the first episode at about 25 frames per simulated second."""
 
@@ -152,7 +114,7 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
         resets = [(config.seed + i, None) for i in range(config.episodes)]
     film = _FirstEpisodeFilm(config.video, env) if config.video else None
     try:
-        episodes = [run_episode(env, seed, settle, film if (film and i == 0) else None)
+        episodes = [run_episode(env, None, seed, settle, film if (film and i == 0) else None)
                     for i, (seed, settle) in enumerate(resets)]
     finally:
         if film:
@@ -163,6 +125,7 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
         "theta": theta_dict(theta),
         "seed": config.seed,
         "resets": "one per settle tick count" if config.settle_sweep else "seeds seed, seed + 1, ...",
+        "profile": env.config.profile,
         "seconds_per_step": env.ticks_per_step * env.sim.dt,
         **summarise(episodes),
         "video": config.video,
@@ -170,4 +133,4 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
     }
 
 
-__all__ = ["RolloutConfig", "run_rollout", "run_episode", "summarise", "read_params_file", "write_params_file"]
+__all__ = ["RolloutConfig", "run_rollout", "read_params_file", "write_params_file"]

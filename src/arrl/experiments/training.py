@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import numpy as np
 
 from arrl.learning.config import TrainConfig
-from arrl.learning.evaluate import run_episodes
+from arrl.envs.episodes import run_episodes
 from arrl.learning.trainer import Trainer
 
 
@@ -20,7 +21,8 @@ def _read(path: Path) -> list[dict]:
 
 
 def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
-    """Training return per episode, evaluation return and best-so-far against env steps."""
+    """Training return per episode; evaluation return of the policy and of its theta' alone (zero
+    residual, same episodes); best-so-far; the optimiser's fitness, against env steps."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -39,7 +41,12 @@ def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
             ax.scatter(steps[warm], returns[warm], s=6, alpha=0.35, color="0.5", label="black-box warm start")
     if evals:
         steps = [float(r["step"]) for r in evals]
-        ax.plot(steps, [float(r["mean_return"]) for r in evals], "o-", label="evaluation (5 episodes)")
+        config = json.loads((run / "config.json").read_text()) if (run / "config.json").exists() else {}
+        where = f"{config.get('eval_episodes', '?')} episodes, {config.get('eval_profile', 'nominal')}"
+        ax.plot(steps, [float(r["mean_return"]) for r in evals], "o-", label=f"evaluation: policy ({where})")
+        if "theta_alone_return" in evals[0]:
+            ax.plot(steps, [float(r["theta_alone_return"]) for r in evals], "s:", ms=4, color="tab:green",
+                    label="evaluation: its theta' alone (zero residual)")
         ax.plot(steps, [float(r["best_return"]) for r in evals], "k--", label="best so far")
     ax.set_ylabel("return")
     ax.legend(loc="lower right", fontsize=8)

@@ -1,7 +1,9 @@
-"""Off-policy agents with the stable-baselines3 API, chosen by name.
+"""Agents with the stable-baselines3 API, chosen by name.
 
-"td3" and "sac" are SB3's; any other SB3-API off-policy class plugs in as "module:Class"
-(for example "sb3_contrib:TQC" or "sbx:CrossQ" where those packages are installed).
+"td3" and "sac" (the paper's) and "ppo" (the locomotion field's standard: legged_gym, MuJoCo
+Playground) are SB3's; any other SB3-API class plugs in as "module:Class" (for example
+"sb3_contrib:TQC" or "sbx:CrossQ" where those packages are installed). Off-policy and on-policy
+agents take their own hyperparameters from :class:`RLConfig`.
 """
 
 from __future__ import annotations
@@ -12,24 +14,27 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
-AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC"}
-# paper/original learning rates per agent (SPEC section 5)
-DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4}
+AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC", "ppo": "stable_baselines3:PPO"}
+# the original's learning rates (TD3, SAC) and SB3's PPO default
+DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4, "ppo": 3e-4}
 
 
 @dataclass
 class RLConfig:
-    """RL hyperparameters; defaults are the original's (SPEC section 5)."""
+    """RL hyperparameters; the off-policy defaults are the original's (tf2rl TD3 and SAC)."""
 
-    learning_rate: float | None = None  # None: 1e-3 for TD3, 3e-4 for SAC
+    learning_rate: float | None = None  # None: 1e-3 for TD3, 3e-4 for SAC and PPO
     batch_size: int = 256
     buffer_size: int = 1_000_000  # capped at the run's total steps
     gamma: float = 0.99
     learning_starts: int = 10_000  # uniform-random warm-up steps before the first update
     tau: float = 0.005  # target network soft-update rate
     net_arch: tuple[int, ...] = (256, 256)  # actor and critics, ReLU
-    train_freq: int = 1  # env steps between updates
-    gradient_steps: int = 1  # gradient steps per update
+    train_freq: int = 1  # off-policy: vec-env steps (one step of every training env) between updates
+    gradient_steps: int = 1  # off-policy: gradient steps per update
+    # off-policy: gradient steps per env step; set, it overrides gradient_steps as
+    # round(ratio * n_envs * train_freq) (FastTD3: many envs, fewer updates per env step)
+    updates_per_env_step: float | None = None
     exploration_noise: float = 0.1  # TD3: Gaussian action noise std
     target_noise: float = 0.2  # TD3: target policy smoothing noise
     target_noise_clip: float = 0.5  # TD3
@@ -38,6 +43,13 @@ class RLConfig:
     residual_penalty: float = 0.0  # TD3: weight of mean(a^2) against Q / mean|Q| in the actor loss (0: plain TD3)
     actor_burnin_steps: int = 0  # RL steps during which only the critics learn (the actor stays as initialised)
     zero_init_residual: bool = True  # actor's output layer starts at zero: the first policy adds nothing to pi_theta'
+    # on-policy (PPO): SB3's names; batch_size above is PPO's minibatch
+    n_steps: int = 1024  # env steps per env between updates (rollout = n_steps x n_envs)
+    n_epochs: int = 10  # passes over each rollout
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    log_std_init: float = -1.5  # initial log-std of the Gaussian policy: a small exploring residual (std 0.22)
     torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
     extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
 
@@ -54,15 +66,49 @@ def resolve_agent_class(name: str):
         raise ValueError(f"cannot load agent {path!r}: {error}") from None
 
 
+def is_on_policy(cls) -> bool:
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    return issubclass(cls, OnPolicyAlgorithm)
+
+
 def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, verbose: int = 0):
     """A fresh agent on ``env`` (a VecEnv) with the config's hyperparameters."""
     import torch
+
+    cls = resolve_agent_class(name)
+    torch.set_num_threads(config.torch_threads)
+    if is_on_policy(cls):
+        model = _make_on_policy(cls, name, env, config, seed, verbose)
+    else:
+        model = _make_off_policy(cls, name, env, config, seed, total_steps, verbose)
+    if config.zero_init_residual:
+        zero_actor_output(model)
+    return model
+
+
+def _make_on_policy(cls, name, env, config: RLConfig, seed: int, verbose: int):
+    if config.residual_penalty:
+        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
+    kwargs = dict(
+        learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE.get(name, 3e-4),
+        n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs, gamma=config.gamma,
+        gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef,
+        policy_kwargs={"net_arch": list(config.net_arch), "log_std_init": config.log_std_init},
+        seed=seed, verbose=verbose, device="cpu",
+    )
+    kwargs.update(config.extra)
+    return cls("MlpPolicy", env, **kwargs)
+
+
+def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: int, verbose: int):
     from stable_baselines3 import SAC, TD3
 
     from arrl.learning.residual_td3 import ResidualTD3
 
-    cls = resolve_agent_class(name)
-    torch.set_num_threads(config.torch_threads)
+    gradient_steps = config.gradient_steps
+    if config.updates_per_env_step is not None:
+        gradient_steps = max(1, round(config.updates_per_env_step * env.num_envs * config.train_freq))
     kwargs = dict(
         learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE.get(name, 3e-4),
         batch_size=config.batch_size,
@@ -71,7 +117,7 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
         learning_starts=config.learning_starts,
         tau=config.tau,
         train_freq=config.train_freq,
-        gradient_steps=config.gradient_steps,
+        gradient_steps=gradient_steps,
         policy_kwargs={"net_arch": list(config.net_arch)},
         seed=seed,
         verbose=verbose,
@@ -94,21 +140,29 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
     elif issubclass(cls, SAC):
         kwargs.update(ent_coef=config.sac_alpha)  # a float: fixed, not learned
     kwargs.update(config.extra)
-    model = cls("MlpPolicy", env, **kwargs)
-    if config.zero_init_residual:
-        zero_actor_output(model)
-    return model
+    return cls("MlpPolicy", env, **kwargs)
+
+
+def actor_parameters(model) -> list:
+    """The parameters that shape the action: the actor (off-policy), or PPO's policy branch."""
+    actor = getattr(model, "actor", None)
+    if actor is not None:
+        return list(actor.parameters())
+    policy = model.policy
+    params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
+    log_std = getattr(policy, "log_std", None)
+    return params + ([log_std] if log_std is not None else [])
 
 
 def freeze_actor(model, frozen: bool) -> None:
     """Stop (or resume) actor updates; the critics keep learning. With a zero-initialised
     residual, a critic burn-in learns the value of the base controller before the actor moves."""
-    for parameter in model.actor.parameters():
+    for parameter in actor_parameters(model):
         parameter.requires_grad_(not frozen)
 
 
 def zero_actor_output(model) -> bool:
-    """Zero the actor's mean-action layer (TD3, SAC and look-alikes with ``actor.mu``).
+    """Zero the actor's mean-action layer (TD3, SAC and look-alikes with ``actor.mu``; PPO's ``action_net``).
 
     A residual that starts at zero leaves the base controller in charge until the agent has
     learnt something (residual policy learning); SB3's default init would add a random bias
@@ -118,6 +172,8 @@ def zero_actor_output(model) -> bool:
 
     actor = getattr(model, "actor", None)
     mu = getattr(actor, "mu", None)
+    if mu is None:
+        mu = getattr(getattr(model, "policy", None), "action_net", None)
     if mu is None:
         return False
     layers = [m for m in mu.modules() if isinstance(m, torch.nn.Linear)]

@@ -10,7 +10,9 @@ from pathlib import Path
 from arrl.learning.agents import AGENTS, RLConfig
 from arrl.learning.optimisers import OPTIMISERS
 
-EPISODE_STEPS = 1000  # 20 s at 50 Hz: the optimiser budget is counted in these (SPEC section 5)
+EPISODE_STEPS = 1000  # 20 s at 50 Hz: the original counts the optimiser budget in these (t_max / 1000 / H)
+# BipedalWalkEnv options that have a TrainConfig field of their own (so env_kwargs must not set them)
+_OWN_ENV_FIELDS = ("gait", "base_controller", "residual_scale", "residual_form", "profile")
 
 
 @dataclass
@@ -18,12 +20,16 @@ class TrainConfig:
     """One training run. Family: ARRL (agent + optimiser), pure RL (optimiser "none"),
     pure black-box (agent "none"). Defaults are the paper's settings (``--preset paper``)."""
 
-    agent: str = "td3"  # "td3", "sac", "none", or "module:Class" of any SB3-API off-policy agent
+    agent: str = "td3"  # "td3", "sac", "ppo", "none", or "module:Class" of any SB3-API agent
     optimiser: str = "cmaes"  # "cmaes", "tbpsa", "bo" or "none"
     gait: str = "rose"  # hind-leg gait of the base controller: line, sine, rose, triangle
     steps: int = 3_000_000  # t_max: env steps of the main phase (RL, or the black-box search)
     seed: int = 0
     residual_scale: float = 0.2  # ARRL: executed action = residual_scale * RL action + base controller
+    residual_form: str = "additive"  # "additive" (paper eq., section III-C) or "integrated" (the original's hind offsets)
+    profile: str = "nominal"  # reality-gap profile of the training envs (nominal, randomised:R, ...)
+    eval_profile: str = "nominal"  # profile of the evaluations that pick the best policy
+    n_envs: int = 1  # training envs of the RL phase, one per subprocess when > 1
     episodes_per_update: int = 10  # H: training episodes per optimiser step (pure black-box: 1)
     optimiser_warmup_episodes: int = 1000  # episodes with the initial theta' before the optimiser's first ask
     # (after a black-box warm start: episodes of the RL phase with the best theta' before it tells again)
@@ -31,6 +37,10 @@ class TrainConfig:
     optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
     optimiser_restarts: int = 1  # cmaes: CMA-ES runs side by side, the best continues after a third of the budget
     bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action) before RL starts
+    # profile of the warm start and its finalists (None: the training profile). On a randomised robot
+    # the black-box search settles on standing still (it never falls), so the quick preset searches
+    # the walking gait on the nominal robot and leaves robustness to the residual
+    bb_warmstart_profile: str | None = None
     bb_warmstart_episodes_per_update: int = 1  # H of the warm start: episodes (resets) scored per theta'
     bb_warmstart_finalists: int = 0  # the warm start's best N theta' run once from every reset settle; RL
     # starts from the best of them that never fell (0: from the optimiser's recommendation)
@@ -54,8 +64,20 @@ class TrainConfig:
 
         if self.gait not in GAITS:
             raise ValueError(f"unknown gait {self.gait!r}; choose from {', '.join(GAITS)}")
+        if self.optimiser_restarts < 1 or (self.optimiser_restarts > 1 and self.optimiser != "cmaes"):
+            raise ValueError(f"optimiser_restarts must be >= 1, and > 1 only for cmaes; got {self.optimiser_restarts} "
+                             f"for {self.optimiser}")
+        clash = sorted(set(self.env_kwargs) & set(_OWN_ENV_FIELDS))
+        if clash:
+            raise ValueError(f"env_kwargs must not set {', '.join(clash)}: they are TrainConfig fields of their own")
+        from arrl.envs.bipedal import BipedalWalkConfig
+
+        BipedalWalkConfig(residual_form=self.residual_form, profile=self.profile)  # unknown names fail here
+        BipedalWalkConfig(profile=self.eval_profile)
+        if self.bb_warmstart_profile is not None:
+            BipedalWalkConfig(profile=self.bb_warmstart_profile)
         for name in ("steps", "episodes_per_update", "bb_warmstart_episodes_per_update", "eval_every",
-                     "eval_episodes", "checkpoint_every"):
+                     "eval_episodes", "checkpoint_every", "n_envs"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0 or self.bb_warmstart_finalists < 0:
@@ -63,7 +85,7 @@ class TrainConfig:
         if self.family != "arrl":
             self.bb_warmstart_episodes = 0  # a black-box warm start only makes sense before ARRL
         if self.family == "bb":
-            self.episodes_per_update = 1  # SPEC: pure black-box tells after every episode, from the first
+            self.episodes_per_update = 1  # pure black-box tells after every episode, from the first
             self.optimiser_warmup_episodes = 0
         if self.family == "rl":
             self.residual_scale = 1.0  # the agent drives the joints alone
@@ -73,6 +95,11 @@ class TrainConfig:
         if self.agent == "none":
             return "bb"
         return "rl" if self.optimiser == "none" else "arrl"
+
+    @property
+    def episode_steps(self) -> int:
+        """Steps of a full (truncated) episode of the run's env."""
+        return int(self.env_kwargs.get("max_steps", EPISODE_STEPS))
 
     def resolved_budget(self) -> int:
         """Optimiser steps: the given budget, or t_max / 1000 / H as in the original."""
@@ -86,7 +113,7 @@ class TrainConfig:
 
 
 PRESETS = {
-    # The paper's settings (SPEC section 5): 3e6 steps, H = 10, optimiser after 1000 episodes.
+    # The paper's settings (section IV-A and the original code): 3e6 steps, H = 10, optimiser after 1000 episodes.
     "paper": {},
     # Sized for 30 minutes on 2 cores. At ~100 RL steps/s, 1.2e5 steps are ~120 episodes: with the
     # paper's H = 10 and 1000 warm-up episodes the optimiser would never act. Instead a pure
@@ -97,25 +124,25 @@ PRESETS = {
     # starts from the best that never fell. 20 episodes later ARRL continues the same optimiser
     # with H = 3.
     "quick": {
-        "agent": "td3",
+        "agent": "ppo",
         "optimiser": "cmaes",
         "gait": "rose",
-        "steps": 120_000,
+        "residual_form": "additive",
+        "profile": "randomised:0.1",
+        "eval_profile": "randomised:0.1",
+        "n_envs": 2,
+        "steps": 1_500_000,
         "episodes_per_update": 3,
         "optimiser_warmup_episodes": 20,
         "optimiser_sigma": 0.5,
         "optimiser_restarts": 3,
         "bb_warmstart_episodes": 800,
+        "bb_warmstart_profile": "nominal",
         "bb_warmstart_episodes_per_update": 2,
         "bb_warmstart_finalists": 5,
-        "eval_every": 10_000,
-        "checkpoint_every": 10_000,
-        # The tuned gait is so sensitive to the hind offsets that integrate the residual that a
-        # mean |a| of 0.006 halves its distance and plain TD3 (|a| at the bounds within 1e4 steps)
-        # topples it in a second. So: a short uniform-random warm-up, critics alone for 2e4 steps,
-        # then an actor loss that pulls the residual toward zero (residual_penalty; measured
-        # on a 1.28 m Rose: w = 0.4 falls 5/5, w = 5 walks 0.8-0.9 m, w = 30 keeps 1.29 m).
-        "rl": {"learning_starts": 1_000, "actor_burnin_steps": 20_000, "residual_penalty": 30.0},
+        "eval_every": 100_000,
+        "checkpoint_every": 100_000,
+        "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
     },
 }
 
@@ -145,7 +172,10 @@ def resolve_config(preset: str = "quick", file: str | Path | None = None, **over
         if unknown:
             raise ValueError(f"unknown config fields in {file}: {', '.join(sorted(unknown))}")
         merged = _merge(merged, from_file)
-    merged = _merge(merged, {k: v for k, v in overrides.items() if v is not None})
+    explicit = {k: v for k, v in overrides.items() if v is not None}
+    merged = _merge(merged, explicit)
+    if merged["optimiser"] != "cmaes" and "optimiser_restarts" not in explicit:
+        merged["optimiser_restarts"] = 1  # a preset's CMA restarts do not apply to TBPSA or BO
     unknown_rl = set(merged["rl"]) - {f.name for f in dataclasses.fields(RLConfig)}
     if unknown_rl:
         raise ValueError(f"unknown rl config fields: {', '.join(sorted(unknown_rl))}")

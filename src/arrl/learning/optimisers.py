@@ -11,7 +11,7 @@ import warnings
 import nevergrad as ng
 import numpy as np
 
-# our names -> nevergrad registry names (SPEC section 5)
+# our names -> nevergrad registry names (the paper's three optimisers, section III-D)
 OPTIMISERS = {"cmaes": "CMA", "tbpsa": "TBPSA", "bo": "BO"}
 
 

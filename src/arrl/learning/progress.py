@@ -1,12 +1,16 @@
-"""Live progress of a training run (rich): steps, episodes, steps/s, returns, current theta'."""
+"""Live progress of a training run: steps, episodes, steps/s, returns, current theta'.
+
+A rich progress bar on a terminal; plain lines on stderr every ``line_every`` seconds otherwise
+(CI logs, ``nohup``, a pipe), so a long run shows it is alive either way.
+"""
 
 from __future__ import annotations
 
+import sys
 import time
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-from stable_baselines3.common.callbacks import BaseCallback
 
 _SHORT = {"A_over_omega": "A/w", "omega": "w", "Kpp": "Kpp", "Kdp": "Kdp", "Kpy": "Kpy", "Kdy": "Kdy", "dx": "dx"}
 
@@ -14,8 +18,13 @@ _SHORT = {"A_over_omega": "A/w", "omega": "w", "Kpp": "Kpp", "Kdp": "Kdp", "Kpy"
 class TrainProgress:
     """A progress bar with the run's live figures; silent when disabled (tests, no terminal)."""
 
-    def __init__(self, total: int, family: str, names: list[str], enabled: bool = True):
+    def __init__(self, total: int, family: str, names: list[str], enabled: bool = True, line_every: float = 30.0):
         self.enabled = enabled
+        self.total = total
+        self.family = family
+        self.plain = enabled and not sys.stderr.isatty()
+        self.line_every = line_every
+        self._last_line = time.perf_counter()
         self.names = names
         self.episodes = 0
         self.last_return = float("nan")
@@ -30,7 +39,7 @@ class TrainProgress:
             TextColumn("{task.fields[info]}"),
             TimeRemainingColumn(),
             console=Console(stderr=True),
-            disable=not enabled,
+            disable=not enabled or self.plain,
             refresh_per_second=2,
         )
         self._task = self._progress.add_task("train", total=total, info="")
@@ -49,6 +58,8 @@ class TrainProgress:
 
     def evaluation(self, mean_return: float, best: float) -> None:
         self.best_eval = best
+        if self.plain:
+            print(f"{self.family} evaluation: return {mean_return:.1f} (best {best:.1f})", file=sys.stderr, flush=True)
 
     def advance(self, step: int) -> None:
         if not self.enabled:
@@ -62,21 +73,11 @@ class TrainProgress:
             theta = " ".join(f"{_SHORT.get(n, n)}={v:.3g}" for n, v in zip(self.names, self.theta))
         info = (f"ep {self.episodes}  {rate:,.0f} st/s  ret {self.last_return:.1f}  "
                 f"best eval {self.best_eval:.1f}  {theta}")
+        if self.plain:
+            if now - self._last_line >= self.line_every:
+                self._last_line = now
+                left = (self.total - step) / rate if rate > 0 else float("nan")
+                print(f"{self.family} {step}/{self.total} steps  {info}  eta {left / 60:.1f} min", file=sys.stderr,
+                      flush=True)
+            return
         self._progress.update(self._task, completed=step, info=info)
-
-
-class StepCallback(BaseCallback):
-    """Feeds every SB3 env step's info to the trainer (episode ends, optimiser steps, progress)."""
-
-    def __init__(self, trainer, refresh_every: int = 250):
-        super().__init__()
-        self.trainer = trainer
-        self.refresh_every = refresh_every
-
-    def _on_step(self) -> bool:
-        trainer = self.trainer
-        for info in self.locals["infos"]:
-            trainer.on_env_step(info, "rl")
-        if trainer.counters.env_steps % self.refresh_every == 0:
-            trainer.progress.advance(trainer.counters.env_steps)
-        return True

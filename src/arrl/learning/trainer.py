@@ -1,16 +1,21 @@
 """The one trainer for the paper's three families (Algorithm 1).
 
-- ARRL: an SB3-API off-policy agent learns the residual; a nevergrad optimiser tunes theta'
-  every H training episodes (:class:`~arrl.learning.scheduler.ThetaScheduler`).
+- ARRL: an SB3-API agent (TD3, SAC, PPO, ...) learns the residual; a nevergrad optimiser tunes
+  theta' every H training episodes (:class:`~arrl.learning.scheduler.ThetaScheduler`).
 - Pure RL: the same agent with the base controller off.
 - Pure black-box: the optimiser alone, RL action zero, H = 1.
 
+Phases: an optional pure black-box warm start (zero RL action, at simulator speed), then the
+main phase: the black-box search, or one SB3 ``learn()`` call whose callback
+(:class:`TrainCallback`) logs episodes, keeps the optimiser's books, evaluates, checkpoints and
+holds the actor still during a critic burn-in. Evaluations and checkpoints happen at the start
+of a rollout, after the previous update, so a resumed run continues the same trajectory as an
+uninterrupted one: checkpoints hold the agent, its replay buffer, every training env (simulator,
+controller and RNG state, also from subprocesses), the scheduler with its optimiser, the global
+RNG states and the metric row counts.
+
 Agents and optimisers are names resolved by :mod:`~arrl.learning.agents` and
 :mod:`~arrl.learning.optimisers`; nothing below branches on which one it is.
-
-Checkpoints hold the agent, its replay buffer, the pickled training env (simulator state,
-controller state, optimiser, episode counters and RNG), the global RNG states and the metric
-row counts, so a resumed run continues the same trajectory as an uninterrupted one.
 """
 
 from __future__ import annotations
@@ -23,39 +28,38 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from stable_baselines3.common.callbacks import BaseCallback
 
+from arrl.controllers.base_controller import THETA_NAMES, random_theta, theta_bounds
+from arrl.envs.episodes import run_episode, run_episodes, sb3_policy, settle_sweep
 from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
-from arrl.learning.evaluate import run_episodes, sb3_policy, settle_sweep
 from arrl.learning.optimisers import ThetaOptimiser
 from arrl.learning.progress import TrainProgress
 from arrl.learning.rundir import CsvLog, RunDir, atomic_write_json
 from arrl.learning.scheduler import ThetaScheduler
+from arrl.learning.vec_env import make_vec_env, restore_envs, snapshot_envs
 
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes never reuse a training seed
 
 
-def theta_names():
-    from arrl.controllers.base_controller import THETA_NAMES
-
-    return list(THETA_NAMES)
-
-
-def make_env(config: TrainConfig):
-    """The bipedal env of a run (base controller off for pure RL)."""
+def make_env(config: TrainConfig, profile: str | None = None):
+    """The bipedal env of a run (base controller off for pure RL) on ``profile`` (default: the training one)."""
     from arrl.envs.bipedal import BipedalWalkEnv
 
     return BipedalWalkEnv(
         gait=config.gait,
         base_controller=config.family != "rl",
         residual_scale=config.residual_scale,
+        residual_form=config.residual_form,
+        profile=config.profile if profile is None else profile,
         **config.env_kwargs,
     )
 
 
 @dataclass
 class _Counters:
-    """Trainer state outside the agent and the env; saved in every checkpoint."""
+    """Trainer state outside the agent and the envs; saved in every checkpoint."""
 
     env_steps: int = 0  # all env steps so far (warm start included): the x axis of every metric
     main_steps: int = 0  # steps of the main phase (RL, or the black-box search)
@@ -78,11 +82,14 @@ class Trainer:
         self.run_dir = RunDir(out)
         self.resume = resume
         self.show_progress = show_progress
-        self.names = theta_names()
+        self.names = list(THETA_NAMES)
         self.model = None
-        self.env = None  # the ThetaScheduler-wrapped training env
+        self.vec_env = None  # the training envs of the RL phase
+        self.bb_env = None  # the single env of black-box phases
+        self.scheduler: ThetaScheduler | None = None
         self.counters = _Counters()
-        self._warmstart_tells: list[tuple[float, list]] = []  # (fitness, theta') of the warm start
+        self.warmstart_tells: list[tuple[float, list]] = []  # (fitness, theta') of the warm start
+        self._eval_env = None
 
     # --- set-up -------------------------------------------------------------------
     def _open_logs(self) -> None:
@@ -90,8 +97,9 @@ class Trainer:
         theta_cols = [f"theta_{n}" for n in self.names]
         self.episodes_log = CsvLog(root / "episodes.csv", ["episode", "step", "phase", "return", "length",
                                                            "terminated", "distance"] + theta_cols)
-        self.evals_log = CsvLog(root / "evals.csv", ["evaluation", "step", "mean_return", "std_return",
-                                                     "mean_distance", "best_return", "steps_per_s"] + theta_cols)
+        self.evals_log = CsvLog(root / "evals.csv", [
+            "evaluation", "step", "mean_return", "std_return", "mean_distance", "falls", "best_return",
+            "theta_alone_return", "theta_alone_distance", "theta_alone_falls", "steps_per_s"] + theta_cols)
         self.optimiser_log = CsvLog(root / "optimiser.csv", ["index", "step", "episode", "fitness"] + theta_cols)
         from torch.utils.tensorboard import SummaryWriter
 
@@ -100,51 +108,45 @@ class Trainer:
 
     def _fresh(self) -> None:
         c = self.config
-        rng = np.random.default_rng(c.seed)
-        from arrl.controllers.base_controller import theta_bounds
-
-        base_env = make_env(c)
-        low, high = (np.asarray(b, float) for b in theta_bounds(c.gait))
-        theta0 = rng.uniform(low, high)  # SPEC: initial theta' random in range
-        base_env.set_theta(theta0)
+        theta0 = random_theta(c.gait, np.random.default_rng(c.seed))  # the paper: initial theta' random in range
         optimiser = None
         if c.optimiser != "none":
+            low, high = theta_bounds(c.gait)
             optimiser = ThetaOptimiser(c.optimiser, low, high, c.resolved_budget(), seed=c.seed, theta0=theta0,
                                        sigma=c.optimiser_sigma, restarts=c.optimiser_restarts)
-        warmup = 0 if c.bb_warmstart_episodes else c.optimiser_warmup_episodes
-        h = c.bb_warmstart_episodes_per_update if c.bb_warmstart_episodes else c.episodes_per_update
-        self.env = ThetaScheduler(base_env, optimiser, episodes_per_update=h, warmup_episodes=warmup)
-        self.env.reset(seed=c.seed)
-        self.env.action_space.seed(c.seed)
-        self.counters = _Counters(next_eval=c.eval_every, next_checkpoint=c.checkpoint_every,
-                                  warmstart_done=c.bb_warmstart_episodes == 0)
-        if c.family != "bb":
-            self._make_model()
+        warm = c.bb_warmstart_episodes > 0
+        self.scheduler = ThetaScheduler(
+            optimiser, theta0, episodes_per_update=c.bb_warmstart_episodes_per_update if warm else c.episodes_per_update,
+            warmup_episodes=0 if warm else c.optimiser_warmup_episodes)
+        self.counters = _Counters(next_eval=c.eval_every, next_checkpoint=c.checkpoint_every, warmstart_done=not warm)
+        if warm or c.family == "bb":
+            self.bb_env = make_env(c, c.bb_warmstart_profile if warm else None)
+            self.bb_env.reset(seed=c.seed)
 
     def _make_model(self) -> None:
-        from stable_baselines3.common.vec_env import DummyVecEnv
-
         c = self.config
-        env = self.env
-        self.vec_env = DummyVecEnv([lambda: env])
+        self.vec_env = make_vec_env(lambda: make_env(c), c.n_envs)
+        self.vec_env.env_method("set_theta", self.scheduler.theta)
         self.model = make_agent(c.agent, self.vec_env, c.rl, seed=c.seed, total_steps=c.steps)
 
     def _restore(self, folder: Path) -> None:
-        from stable_baselines3.common.vec_env import DummyVecEnv
-
-        with open(folder / "env.pkl", "rb") as f:
-            self.env = pickle.load(f)
         with open(folder / "trainer.pkl", "rb") as f:
             saved = pickle.load(f)
         self.counters = saved["counters"]
+        self.scheduler = saved["scheduler"]
+        self.warmstart_tells = saved["warmstart_tells"]
+        self.bb_env = saved["bb_env"]
         if (folder / "agent.zip").exists():
-            cls = resolve_agent_class(self.config.agent)
-            # loaded without an env: SB3 would reseed the env (and us) on load; we restore RNGs below
+            c = self.config
+            cls = resolve_agent_class(c.agent)
+            torch.set_num_threads(c.rl.torch_threads)
+            self.vec_env = make_vec_env(lambda: make_env(c), c.n_envs)
+            restore_envs(self.vec_env, saved["envs"])
+            # loaded without an env: SB3 would reseed the envs (and us) on load; RNGs are restored below
             self.model = cls.load(folder / "agent.zip", device="cpu")
-            env = self.env
-            self.vec_env = DummyVecEnv([lambda: env])
             self.model.set_env(self.vec_env, force_reset=False)
-            self.model.load_replay_buffer(folder / "replay_buffer.pkl")
+            if (folder / "replay_buffer.pkl").exists():
+                self.model.load_replay_buffer(folder / "replay_buffer.pkl")
             self.model.action_space.np_random.bit_generator.state = saved["action_space_rng"]
         np.random.set_state(saved["numpy_rng"])
         random.setstate(saved["python_rng"])
@@ -160,16 +162,20 @@ class Trainer:
         tmp = self.run_dir.new_checkpoint_folder(c.env_steps)
         saved = {
             "counters": c,
+            "scheduler": self.scheduler,
+            "warmstart_tells": self.warmstart_tells,
+            "bb_env": self.bb_env,
+            "envs": None,
             "numpy_rng": np.random.get_state(),
             "python_rng": random.getstate(),
             "torch_rng": torch.get_rng_state(),
         }
         if self.model is not None:
             self.model.save(tmp / "agent.zip")
-            self.model.save_replay_buffer(tmp / "replay_buffer.pkl")
+            if hasattr(self.model, "replay_buffer"):
+                self.model.save_replay_buffer(tmp / "replay_buffer.pkl")
             saved["action_space_rng"] = self.model.action_space.np_random.bit_generator.state
-        with open(tmp / "env.pkl", "wb") as f:
-            pickle.dump(self.env, f)
+            saved["envs"] = snapshot_envs(self.vec_env)
         with open(tmp / "trainer.pkl", "wb") as f:
             pickle.dump(saved, f)
         self.tb.flush()
@@ -179,54 +185,57 @@ class Trainer:
     def _theta_cols(self, theta) -> dict:
         return {f"theta_{n}": float(v) for n, v in zip(self.names, theta)}
 
-    def on_env_step(self, info: dict, phase: str) -> None:
-        """Called after every training env step with its info."""
-        self.counters.env_steps += 1
-        if phase != "warmstart":
-            self.counters.main_steps += 1
-        end = info.get("episode_end")
-        if end is not None:
-            step = self.counters.env_steps
-            self.episodes_log.append({"episode": end["episode"], "step": step, "phase": phase,
-                                      "return": end["return"], "length": end["length"],
-                                      "terminated": int(end["terminated"]), "distance": end["distance"],
-                                      **self._theta_cols(end["theta"])})
-            self.tb.add_scalar("train/return", end["return"], step)
-            self.tb.add_scalar("train/distance", end["distance"], step)
-            self.progress.episode(end["return"], end["theta"])
-        told = info.get("optimiser_step")
+    def episode_finished(self, end: dict, phase: str) -> bool:
+        """Log one finished training episode and book it with the scheduler; True when theta' changed."""
+        step = self.counters.env_steps
+        self.episodes_log.append({"episode": self.scheduler.episodes, "step": step, "phase": phase,
+                                  "return": end["return"], "length": end["length"],
+                                  "terminated": int(end["terminated"]), "distance": end["distance"],
+                                  **self._theta_cols(end["theta"])})
+        self.tb.add_scalar("train/return", end["return"], step)
+        self.tb.add_scalar("train/distance", end["distance"], step)
+        self.progress.episode(end["return"], end["theta"])
+        before = self.scheduler.theta
+        told = self.scheduler.episode_finished(end["return"], end["theta"])
         if told is not None:
-            step = self.counters.env_steps
             self.optimiser_log.append({"index": told["index"], "step": step, "episode": told["episode"],
                                        "fitness": told["fitness"], **self._theta_cols(told["theta"])})
             if phase == "warmstart":
-                self._warmstart_tells.append((told["fitness"], told["theta"]))
+                self.warmstart_tells.append((told["fitness"], told["theta"]))
             self.tb.add_scalar("optimiser/fitness", told["fitness"], step)
             for name, value in zip(self.names, told["theta"]):
                 self.tb.add_scalar(f"theta/{name}", value, step)
+        return not np.array_equal(before, self.scheduler.theta)
 
     def evaluate(self) -> dict:
+        """The policy and its theta' alone, on the same fresh episodes of the evaluation profile."""
         c, counters = self.config, self.counters
-        env = make_env(c)
-        env.set_theta(self.env.theta)
+        if self._eval_env is None:
+            self._eval_env = make_env(c, c.eval_profile)
+        env = self._eval_env
+        env.set_theta(self.scheduler.theta)
+        seed = EVAL_SEED_OFFSET + c.seed
         policy = sb3_policy(self.model) if self.model is not None else None
-        result = run_episodes(env, policy, c.eval_episodes, seed=EVAL_SEED_OFFSET + c.seed)
-        env.close()
+        result = run_episodes(env, policy, c.eval_episodes, seed=seed)
+        alone = result if policy is None else run_episodes(env, None, c.eval_episodes, seed=seed)
         counters.evaluations += 1
         counters.last_eval_step = counters.main_steps
         steps_per_s = counters.main_steps / counters.train_seconds if counters.train_seconds > 0 else float("nan")
-        improved = result["mean_return"] > counters.best_return
-        if improved:
+        if result["mean_return"] > counters.best_return:
             counters.best_return, counters.best_step = result["mean_return"], counters.env_steps
             self._save_best(result)
         self.evals_log.append({"evaluation": counters.evaluations, "step": counters.env_steps,
                                "mean_return": result["mean_return"], "std_return": result["std_return"],
-                               "mean_distance": result["mean_distance"], "best_return": counters.best_return,
-                               "steps_per_s": steps_per_s, **self._theta_cols(self.env.theta)})
-        self.tb.add_scalar("eval/return", result["mean_return"], counters.env_steps)
-        self.tb.add_scalar("eval/best_return", counters.best_return, counters.env_steps)
-        self.tb.add_scalar("eval/distance", result["mean_distance"], counters.env_steps)
-        self.tb.add_scalar("speed/steps_per_s", steps_per_s, counters.env_steps)
+                               "mean_distance": result["mean_distance"], "falls": result["falls"],
+                               "best_return": counters.best_return, "theta_alone_return": alone["mean_return"],
+                               "theta_alone_distance": alone["mean_distance"], "theta_alone_falls": alone["falls"],
+                               "steps_per_s": steps_per_s, **self._theta_cols(self.scheduler.theta)})
+        step = counters.env_steps
+        self.tb.add_scalar("eval/return", result["mean_return"], step)
+        self.tb.add_scalar("eval/best_return", counters.best_return, step)
+        self.tb.add_scalar("eval/distance", result["mean_distance"], step)
+        self.tb.add_scalar("eval/theta_alone_return", alone["mean_return"], step)
+        self.tb.add_scalar("speed/steps_per_s", steps_per_s, step)
         self.progress.evaluation(result["mean_return"], counters.best_return)
         return result
 
@@ -238,35 +247,19 @@ class Trainer:
             tmp.replace(best / "agent.zip")
         atomic_write_json(best / "theta.json", {
             "gait": self.config.gait,
-            "theta": dict(zip(self.names, map(float, self.env.theta))),
+            "theta": dict(zip(self.names, map(float, self.scheduler.theta))),
             "step": self.counters.env_steps,
+            "eval_profile": self.config.eval_profile,
             "eval_mean_return": result["mean_return"],
             "eval_mean_distance": result["mean_distance"],
             "agent": self.config.agent,
             "family": self.config.family,
             "residual_scale": self.config.residual_scale,
+            "residual_form": self.config.residual_form,
             "base_controller": self.config.family != "rl",
         })
 
-    # --- phases -------------------------------------------------------------------------
-    def _zero_action_episodes(self, phase: str, until) -> None:
-        """Whole episodes with zero RL action (black-box search) until ``until()`` is true."""
-        env = self.env
-        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-        while not until():
-            start = time.perf_counter()
-            done = False
-            while not done:
-                _, _, terminated, truncated, info = env.step(zero)
-                self.on_env_step(info, phase)
-                done = terminated or truncated
-            env.reset()
-            if phase != "warmstart":
-                self.counters.train_seconds += time.perf_counter() - start
-            self.progress.advance(self.counters.env_steps)
-            self._events()
-
-    def _events(self) -> None:
+    def due_events(self) -> None:
         """Evaluate and checkpoint when the main phase passed their next step."""
         c, counters = self.config, self.counters
         if counters.main_steps >= counters.next_eval:
@@ -278,64 +271,77 @@ class Trainer:
                 counters.next_checkpoint += c.checkpoint_every
             self.checkpoint()
 
+    # --- black-box phases ----------------------------------------------------------------
+    def _zero_action_episodes(self, phase: str, until) -> None:
+        """Whole episodes with zero RL action, each with the scheduler's current theta', until ``until()``."""
+        env = self.bb_env
+        while not until():
+            start = time.perf_counter()
+            env.unwrapped.set_theta(self.scheduler.theta)
+            ran = self.scheduler.theta
+            episode = run_episode(env)  # continues the env's random stream
+            self.counters.env_steps += episode["steps"]
+            if phase != "warmstart":
+                self.counters.main_steps += episode["steps"]
+                self.counters.train_seconds += time.perf_counter() - start
+            self.episode_finished({"return": episode["return"], "length": episode["steps"],
+                                   "terminated": episode["fell"], "distance": episode["distance"],
+                                   "theta": ran.tolist()}, phase)
+            self.progress.advance(self.counters.env_steps)
+            if phase != "warmstart":
+                self.due_events()
+
     def _warmstart(self) -> None:
         c = self.config
-        target = self.env.episodes + c.bb_warmstart_episodes
-        if not self.counters.warmstart_done:
-            self._zero_action_episodes("warmstart", until=lambda: self.env.episodes >= target)
-            self.counters.warmstart_done = True
-            self.env.episodes_per_update = c.episodes_per_update  # ARRL proper from here on
-            # the agent starts from the best theta' found; its random-action warm-up must not
-            # spend the optimiser's budget: wait optimiser_warmup_episodes before telling again
-            self.env.pause_optimiser(c.optimiser_warmup_episodes, self._warmstart_choice())
-            self.evaluate()  # the curve's first point: the warm start's theta' under the untrained agent
-            self.checkpoint()
+        if self.counters.warmstart_done:
+            return
+        target = c.bb_warmstart_episodes
+        while self.scheduler.episodes < target:
+            # checkpoint every checkpoint_every warm-start steps too: a killed warm start loses little
+            chunk_end = min(target, self.scheduler.episodes + max(1, c.checkpoint_every // c.episode_steps))
+            self._zero_action_episodes("warmstart", until=lambda: self.scheduler.episodes >= chunk_end)
+            if self.scheduler.episodes < target:
+                self.checkpoint()
+        self.counters.warmstart_done = True
+        self.scheduler.episodes_per_update = c.episodes_per_update  # ARRL proper from here on
+        # the agent starts from the best theta' found; its random-action warm-up must not spend
+        # the optimiser's budget: wait optimiser_warmup_episodes before telling again
+        self.scheduler.pause(c.optimiser_warmup_episodes, self._warmstart_choice())
+        self.bb_env = None
+        if c.family != "bb":
+            self._make_model()
+        self.evaluate()  # the curve's first point: the warm start's theta' under the untrained agent
+        self.checkpoint()
 
     def _warmstart_choice(self) -> np.ndarray:
         """The theta' RL starts from: the optimiser's recommendation, or the most robust finalist.
 
         A warm-start fitness averages a few random resets, so the best-scored theta' may be lucky;
         the finalists run once from every reset settle (zero action, not counted as training
-        steps) and the best that never fell wins, its return breaking ties. ``warmstart.json``
-        records them.
+        steps) on the warm start's profile and the best that never fell wins, its return breaking
+        ties. ``warmstart.json`` records them.
         """
         c = self.config
-        recommended = self.env.optimiser.recommend()
-        if not c.bb_warmstart_finalists or not self._warmstart_tells:
+        recommended = self.scheduler.optimiser.recommend()
+        if not c.bb_warmstart_finalists or not self.warmstart_tells:
             return recommended
-        best = sorted(self._warmstart_tells, key=lambda told: told[0])[: c.bb_warmstart_finalists]
-        env = make_env(c)
+        best = sorted(self.warmstart_tells, key=lambda told: told[0])[: c.bb_warmstart_finalists]
+        env = make_env(c, c.bb_warmstart_profile)
         finalists = []
         for fitness, theta in best:
             env.set_theta(theta)
             sweep = settle_sweep(env, None, seed=EVAL_SEED_OFFSET + c.seed)
             finalists.append({"theta": dict(zip(self.names, map(float, theta))), "fitness": fitness,
                               "sweep_mean_return": sweep["mean_return"], "sweep_mean_distance": sweep["mean_distance"],
-                              "sweep_falls": int(sum(sweep["fell"]))})
+                              "sweep_falls": sweep["falls"]})
         env.close()
         chosen = max(range(len(finalists)),
                      key=lambda i: (finalists[i]["sweep_falls"] == 0, finalists[i]["sweep_mean_return"]))
         atomic_write_json(self.run_dir.root / "warmstart.json", {
-            "episodes": c.bb_warmstart_episodes, "optimiser_steps": len(self._warmstart_tells),
+            "episodes": c.bb_warmstart_episodes, "optimiser_steps": len(self.warmstart_tells),
             "recommended": dict(zip(self.names, map(float, recommended))), "finalists": finalists,
             "chosen": chosen})
         return np.asarray(best[chosen][1], float)
-
-    def _learn(self) -> None:
-        from arrl.learning.progress import StepCallback
-
-        c, counters = self.config, self.counters
-        callback = StepCallback(self)
-        burnin = c.rl.actor_burnin_steps
-        while counters.main_steps < c.steps:
-            frozen = counters.main_steps < burnin
-            freeze_actor(self.model, frozen)
-            stops = [counters.next_eval, counters.next_checkpoint, c.steps] + ([burnin] if frozen else [])
-            chunk = min(stops) - counters.main_steps
-            start = time.perf_counter()
-            self.model.learn(total_timesteps=chunk, reset_num_timesteps=False, callback=callback)
-            counters.train_seconds += time.perf_counter() - start
-            self._events()
 
     # --- entry point --------------------------------------------------------------------
     def run(self) -> dict:
@@ -350,6 +356,8 @@ class Trainer:
                 (self.run_dir.root / stale).unlink(missing_ok=True)
             atomic_write_json(self.run_dir.config_path, c.to_dict())
             self._fresh()
+            if self.counters.warmstart_done and c.family != "bb":
+                self._make_model()
             self._open_logs()
         else:
             self._restore(folder)
@@ -357,19 +365,29 @@ class Trainer:
             self.episodes_log.truncate(self.counters.rows["episodes"])
             self.evals_log.truncate(self.counters.rows["evals"])
             self.optimiser_log.truncate(self.counters.rows["optimiser"])
-        self.progress = TrainProgress(total=c.steps + c.bb_warmstart_episodes * 1000, family=c.family,
+        self.progress = TrainProgress(total=c.steps + c.bb_warmstart_episodes * c.episode_steps, family=c.family,
                                       names=self.names, enabled=self.show_progress)
-        with self.progress:
-            self.progress.advance(self.counters.env_steps)
-            self._warmstart()
-            if c.family == "bb":
-                self._zero_action_episodes("search", until=lambda: self.counters.main_steps >= c.steps
-                                           or self.env.optimiser.exhausted)
-            else:
-                self._learn()
-            if self.counters.last_eval_step != self.counters.main_steps:
-                self.evaluate()  # the final point of the curve
-            self.checkpoint()
+        try:
+            with self.progress:
+                self.progress.advance(self.counters.env_steps)
+                self._warmstart()
+                if c.family == "bb":
+                    if self.bb_env is None:
+                        self.bb_env = make_env(c)
+                        self.bb_env.reset(seed=c.seed)
+                    self._zero_action_episodes("search", until=lambda: self.counters.main_steps >= c.steps
+                                               or self.scheduler.optimiser.exhausted)
+                elif self.counters.main_steps < c.steps:
+                    callback = TrainCallback(self)
+                    self.model.learn(total_timesteps=c.steps - self.counters.main_steps,
+                                     reset_num_timesteps=self.counters.main_steps == 0, callback=callback)
+                    callback.finish()
+                if self.counters.last_eval_step != self.counters.main_steps:
+                    self.evaluate()  # the final point of the curve
+                self.checkpoint()
+        finally:
+            if self.vec_env is not None:
+                self.vec_env.close()
         summary = self.summary()
         atomic_write_json(self.run_dir.root / "summary.json", summary)
         for log in (self.episodes_log, self.evals_log, self.optimiser_log):
@@ -385,14 +403,66 @@ class Trainer:
             "optimiser": self.config.optimiser,
             "gait": self.config.gait,
             "seed": self.config.seed,
+            "profile": self.config.profile,
+            "eval_profile": self.config.eval_profile,
             "env_steps": c.env_steps,
             "main_steps": c.main_steps,
-            "episodes": self.env.episodes,
-            "optimiser_steps": self.env.optimiser_steps,
+            "episodes": self.scheduler.episodes,
+            "optimiser_steps": self.scheduler.optimiser_steps,
             "best_eval_return": c.best_return,
             "best_step": c.best_step,
             "train_seconds": c.train_seconds,
             "steps_per_s": c.main_steps / c.train_seconds if c.train_seconds else None,
-            "final_theta": dict(zip(self.names, map(float, self.env.theta))),
+            "final_theta": dict(zip(self.names, map(float, self.scheduler.theta))),
         }
 
+
+class TrainCallback(BaseCallback):
+    """Everything the trainer does inside SB3's ``learn()``.
+
+    On every step: count env steps, log finished episodes, book them with the scheduler and
+    hand a new theta' to every training env (it applies from each env's next reset). At the
+    start of every rollout (after the previous update): the actor's burn-in switch, then any
+    evaluation or checkpoint that fell due, timed out of the training rate.
+    """
+
+    def __init__(self, trainer: Trainer, refresh_every: int = 1000):
+        super().__init__()
+        self.trainer = trainer
+        self.refresh_every = refresh_every
+        self._clock = None
+
+    def _on_training_start(self) -> None:
+        self._clock = time.perf_counter()
+
+    def _lap(self) -> None:
+        now = time.perf_counter()
+        self.trainer.counters.train_seconds += now - self._clock
+        self._clock = now
+
+    def _on_rollout_start(self) -> None:
+        trainer = self.trainer
+        self._lap()
+        freeze_actor(self.model, trainer.counters.main_steps < trainer.config.rl.actor_burnin_steps)
+        trainer.due_events()
+        self._clock = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        trainer = self.trainer
+        counters = trainer.counters
+        n = len(self.locals["infos"])
+        counters.env_steps += n
+        counters.main_steps += n
+        changed = False
+        for info in self.locals["infos"]:
+            end = info.get("episode_end")
+            if end is not None:
+                changed |= trainer.episode_finished(end, "rl")
+        if changed:
+            self.training_env.env_method("set_theta", trainer.scheduler.theta)
+        if counters.env_steps // self.refresh_every != (counters.env_steps - n) // self.refresh_every:
+            trainer.progress.advance(counters.env_steps)
+        return True
+
+    def finish(self) -> None:
+        self._lap()

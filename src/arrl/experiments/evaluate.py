@@ -1,0 +1,78 @@
+"""``arrl evaluate``: a run's best policy on fresh episodes of any reality-gap profile, beside
+its theta' alone (zero residual) on the very same episodes.
+
+Rows (each a :func:`~arrl.envs.episodes.summarise` subset):
+
+- ``policy``: the best policy with its theta' (the executed a' = pi + pi_theta');
+- ``theta_alone``: the same theta' with zero residual: what the residual adds is ``policy`` minus this;
+- ``main_phase_start``: the theta' the RL phase started from (after a black-box warm start), zero
+  residual: what the whole RL phase (residual and theta' tuning together) added is ``policy`` minus this;
+- ``initial_theta``: the run's random initial theta', zero residual;
+- ``policy_exploring``: the policy as it acts in training (PPO and SAC sample their Gaussian), the
+  episodes the optimiser's fitness is made of: close to ``policy``, the fitness measures theta',
+  not the exploration noise.
+
+The same seeds give the same episodes on every row: a randomised profile draws the same robots.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from arrl.envs.episodes import run_episodes, sb3_policy
+
+ROW_FIELDS = ("mean_return", "std_return", "mean_distance", "min_distance", "falls", "mean_steps", "min_steps",
+              "returns", "distances")
+DEFAULT_SEED = 12345  # first fresh episode: no training or evaluation seed of a run reaches it
+
+
+def _row(summary: dict) -> dict:
+    return {k: summary[k] for k in ROW_FIELDS}
+
+
+def _difference(a: dict, b: dict) -> dict:
+    return {"return": a["mean_return"] - b["mean_return"], "distance": a["mean_distance"] - b["mean_distance"],
+            "falls": a["falls"] - b["falls"]}
+
+
+def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5, seed: int = DEFAULT_SEED) -> dict:
+    """The four rows above on ``episodes`` episodes of ``profile`` (None: the run's evaluation profile)."""
+    from arrl.experiments.policy import initial_theta, load_best, load_run_config
+
+    profile = load_run_config(run).eval_profile if profile is None else profile
+    config, env, policy = load_best(run, profile)
+    theta = env.theta
+    rows = {"policy": _row(run_episodes(env, policy, episodes, seed))}
+    if policy is not None:
+        import torch
+
+        torch.manual_seed(seed)  # the sampled actions are reproducible
+        rows["policy_exploring"] = _row(run_episodes(env, sb3_policy(policy.model, deterministic=False), episodes, seed))
+    rows["theta_alone"] = rows["policy"] if policy is None else _row(run_episodes(env, None, episodes, seed))
+    for name, main_phase in (("main_phase_start", True), ("initial_theta", False)):
+        start = initial_theta(run, main_phase=main_phase)
+        if np.array_equal(start, theta):
+            rows[name] = rows["theta_alone"]
+        else:
+            env.set_theta(start)
+            rows[name] = _row(run_episodes(env, None, episodes, seed))
+    env.close()
+    return {
+        "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
+        "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
+        "profile": profile, "episodes": episodes, "seed": seed,
+        **rows,
+        "residual_share": _difference(rows["policy"], rows["theta_alone"]),
+        "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
+        "beats_initial_theta": bool(rows["policy"]["mean_return"] > rows["initial_theta"]["mean_return"]),
+    }
+
+
+def evaluation_table(report: dict) -> list[tuple]:
+    """(row, mean return, mean distance, min distance, falls, mean steps) for a person."""
+    return [(name, report[name]["mean_return"], report[name]["mean_distance"], report[name]["min_distance"],
+             f"{report[name]['falls']}/{report['episodes']}", report[name]["mean_steps"])
+            for name in ("policy", "policy_exploring", "theta_alone", "main_phase_start", "initial_theta")
+            if name in report]

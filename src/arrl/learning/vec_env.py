@@ -1,0 +1,85 @@
+"""The training envs: one bipedal env per worker, each wrapped in an :class:`EpisodeMonitor`.
+
+``n_envs = 1`` runs the env in the trainer's process (SB3's DummyVecEnv); more run one env per
+subprocess (SubprocVecEnv), so that on a 2-core machine physics and learning overlap.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import pickle
+
+import gymnasium as gym
+import numpy as np
+
+
+class EpisodeMonitor(gym.Wrapper):
+    """Reports each finished episode in the last step's ``info["episode_end"]``: return, length,
+    fall, distance and the theta' the episode ran with. ``snapshot`` / ``restore`` carry the
+    whole env (simulator, controller, RNG) through a checkpoint, also across a process boundary.
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self._return = 0.0
+        self._length = 0
+        self._theta = np.asarray(env.unwrapped.theta, float)
+        self._fresh = False  # reset, not stepped yet
+
+    def set_theta(self, theta) -> None:
+        """theta' from the next episode on, or for the episode just reset if it has not stepped yet."""
+        env = self.env.unwrapped
+        env.set_theta(theta)
+        if self._fresh:
+            env.apply_theta_now()
+            self._theta = np.asarray(env.theta, float)
+
+    def reset(self, **kwargs):
+        self._return, self._length = 0.0, 0
+        out = self.env.reset(**kwargs)
+        self._theta = np.asarray(self.env.unwrapped.theta, float)  # what this episode runs with
+        self._fresh = True
+        return out
+
+    def step(self, action):
+        self._fresh = False
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._return += float(reward)
+        self._length += 1
+        if terminated or truncated:
+            info = dict(info)
+            info["episode_end"] = {"return": self._return, "length": self._length, "terminated": bool(terminated),
+                                   "distance": float(info.get("distance", np.nan)), "theta": self._theta.tolist()}
+        return obs, reward, terminated, truncated, info
+
+    def snapshot(self) -> bytes:
+        return pickle.dumps(self)
+
+    def restore(self, blob: bytes) -> None:
+        self.__dict__.update(pickle.loads(blob).__dict__)
+
+
+def make_vec_env(env_fn, n_envs: int):
+    """A VecEnv of ``n_envs`` monitored envs built by ``env_fn()`` (subprocesses when n_envs > 1)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    fns = [lambda: EpisodeMonitor(env_fn()) for _ in range(n_envs)]
+    if n_envs == 1:
+        return DummyVecEnv(fns)
+    # fork: the workers need nothing from the parent but the env factory, and unlike forkserver
+    # or spawn it does not re-import the user's main module (scripts without a __main__ guard)
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
+    return SubprocVecEnv(fns, start_method=method)
+
+
+def snapshot_envs(vec_env) -> list[bytes]:
+    return vec_env.env_method("snapshot")
+
+
+def restore_envs(vec_env, blobs: list[bytes]) -> None:
+    if len(blobs) != vec_env.num_envs:
+        raise ValueError(f"checkpoint holds {len(blobs)} envs, the run has {vec_env.num_envs}")
+    for i, blob in enumerate(blobs):
+        vec_env.env_method("restore", blob, indices=[i])

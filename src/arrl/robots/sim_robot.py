@@ -1,0 +1,117 @@
+"""The simulator as a controller meets it: physics plus a reality-gap profile in between.
+
+A :class:`SimRobot` holds a :class:`~arrl.sim.simulator.Simulator` and one episode's
+:class:`~arrl.robots.profiles.ProfileDraw`. The draw's physical axes (masses, CoM, damping,
+dry friction, torque limits, ground friction and softness) are written into the compiled model;
+its gain mismatch scales the PD gains the leg controller really applies; its sensor axes act
+on everything that reads the robot:
+
+- :meth:`read_state`: IMU bias and noise on roll, pitch, yaw and the angular rate, encoder
+  offsets and noise on the joint angles;
+- :meth:`send`: joint targets are met by joints whose encoders read ``q + offset``, so the
+  physical joint settles at ``q_des - offset``; with a latency of k policy steps the command
+  sent now is executed k steps later (the robot holds its earlier commands meanwhile).
+
+The base controller's PD and gait and the policy therefore see the same corrupted state, as
+on the real robot (paper section III-E). Rewards and falls are judged on :meth:`true_state`.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import replace
+
+import numpy as np
+
+from arrl.robot.model import ModelOptions
+from arrl.robot.params import MINI_CHEETAH, RobotParams
+from arrl.robots.profiles import ModelPerturber, Profile, ProfileDraw, get_profile
+from arrl.sim.simulator import RobotState, Simulator
+
+
+class SimRobot:
+    """The simulated robot under a reality-gap profile (``"nominal"``: the plain simulator).
+
+    Args:
+        params: the robot's parameter set.
+        options: timestep, integrator and the default position-mode gains.
+        profile: a :class:`Profile` or its name (``"nominal"``, ``"randomised:0.1"``, a fixed
+            evaluation profile of ``arrl/robots/profiles.toml``).
+
+    Call :meth:`new_episode` before each episode: it draws the profile (nothing is drawn for
+    the nominal profile, so its episodes consume no randomness) and applies it.
+    """
+
+    def __init__(self, params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions(),
+                 profile: Profile | str = "nominal"):
+        self.sim = Simulator(params, options)
+        self.profile = get_profile(profile) if isinstance(profile, str) else profile
+        self._n_bodies = self.sim.model.nbody - 1  # robot bodies, the world excluded
+        self._perturber = ModelPerturber(self.sim.model)
+        self.draw: ProfileDraw = ProfileDraw.identity(self._n_bodies)
+        self._noise_rng = np.random.default_rng(0)
+        self._queue: deque = deque()
+
+    @property
+    def is_nominal(self) -> bool:
+        return self.profile.name == "nominal"
+
+    @property
+    def latency_steps(self) -> int:
+        return int(self.draw.latency_steps)
+
+    # --- episodes -------------------------------------------------------------------------
+    def new_episode(self, rng: np.random.Generator) -> ProfileDraw:
+        """Draw this episode's robot from ``rng`` and apply it (the nominal profile draws nothing)."""
+        if not self.is_nominal:
+            self.draw = self.profile.draw(rng, self._n_bodies)
+            self._perturber.apply(self.draw)
+            self._noise_rng = np.random.default_rng(rng.integers(2**63))
+        self._queue.clear()
+        return self.draw
+
+    def use_draw(self, draw: ProfileDraw, noise_seed: int = 0) -> None:
+        """Apply a given draw (tests, replaying an episode's robot)."""
+        self.draw = draw
+        self._perturber.apply(draw)
+        self._noise_rng = np.random.default_rng(noise_seed)
+        self._queue.clear()
+
+    # --- the leg-controller interface -------------------------------------------------------
+    def set_gains(self, kp, kd) -> None:
+        """Commanded PD gains; the joints apply them times the draw's gain mismatch."""
+        self.sim.set_gains(np.asarray(kp, float) * self.draw.kp_scale, np.asarray(kd, float) * self.draw.kd_scale)
+
+    def send(self, targets: np.ndarray) -> None:
+        """Execute one policy step of joint targets (n_ticks, 12), one row per physics tick.
+
+        The targets are in encoder coordinates (what the controllers see); with latency k the
+        rows executed now are those sent k steps ago (the held command before the first ones).
+        """
+        ctrl = self.sim.position_targets_to_ctrl(np.asarray(targets, float) - self.draw.encoder_offset)
+        k = self.latency_steps
+        if k:
+            if not self._queue:  # the robot holds its last command until the first delayed one lands
+                held = np.broadcast_to(self.sim.data.ctrl[: ctrl.shape[1]], ctrl.shape).copy()
+                self._queue.extend([held] * k)
+            self._queue.append(ctrl)
+            ctrl = self._queue.popleft()
+        self.sim.step_ctrl_sequence(ctrl)
+
+    # --- read-out ----------------------------------------------------------------------------
+    def true_state(self) -> RobotState:
+        """The physics as it is (rewards, falls, figures)."""
+        return self.sim.state()
+
+    def read_state(self, true: RobotState | None = None) -> RobotState:
+        """What the robot's sensors report: IMU and encoders with this episode's bias and noise."""
+        true = self.sim.state() if true is None else true
+        d = self.draw
+        if not d.has_sensor_error:
+            return true
+        rng = self._noise_rng
+        imu = d.imu_bias + d.imu_noise * rng.standard_normal(6)
+        rpy = true.rpy + imu[:3]
+        rpy[2] = (rpy[2] + np.pi) % (2 * np.pi) - np.pi
+        q = true.q + d.encoder_offset + d.encoder_noise * rng.standard_normal(true.q.shape)
+        return replace(true, rpy=rpy, omega_world=true.omega_world + imu[3:], q=q)
