@@ -124,3 +124,14 @@ def test_gait_search_cli_writes_a_params_file_with_its_command(tmp_path, capsys)
     assert read_params_file(out)[0] == "rose"
     assert run_cli(capsys, "gait-search", "--gait", "none", "--out", str(out))[0] == 2
     assert run_cli(capsys, "gait-search", "--gait", "sine", "--out", str(tmp_path / "x.txt"))[0] == 2
+
+
+def test_action_noise_is_reproducible_and_costs_the_gait():
+    theta = tuple(SINE.values())
+    quiet = run_rollout(RolloutConfig(gait="sine", theta=theta, episodes=2, env_kwargs={"max_steps": 150}))
+    noisy = [run_rollout(RolloutConfig(gait="sine", theta=theta, episodes=2, action_noise=0.8,
+                                       env_kwargs={"max_steps": 150})) for _ in range(2)]
+    assert noisy[0]["returns"] == noisy[1]["returns"]
+    assert noisy[0]["returns"] != quiet["returns"]
+    with pytest.raises(ValueError):
+        RolloutConfig(action_noise=-0.1)

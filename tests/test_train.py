@@ -375,3 +375,45 @@ def test_parallel_envs_same_seed_same_metrics(tmp_path):
         Trainer(config, tmp_path / name, show_progress=False).run()
         runs.append([deterministic_columns(read(tmp_path / name / f)) for f in ("episodes.csv", "evals.csv")])
     assert runs[0] == runs[1]
+
+
+def _stopped_after_two_checkpoints(config, out, monkeypatch) -> None:
+    """Run until the second checkpoint is written, then stop as Ctrl-C would."""
+    original, calls = Trainer.checkpoint, []
+
+    def checkpoint_then_stop(self):
+        path = original(self)
+        calls.append(path)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return path
+
+    monkeypatch.setattr(Trainer, "checkpoint", checkpoint_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        Trainer(config, out, show_progress=False).run()
+    monkeypatch.setattr(Trainer, "checkpoint", original)
+
+
+def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tmp_path, monkeypatch):
+    config = tiny(agent="ppo", optimiser="cmaes", bb_warmstart_episodes=6, checkpoint_every=2 * EPISODE,
+                  eval_every=120, steps=240, rl={"n_steps": 40, "batch_size": 16})
+    Trainer(config, tmp_path / "straight", show_progress=False).run()
+
+    _stopped_after_two_checkpoints(config, tmp_path / "killed", monkeypatch)  # the warm start not finished
+    episodes = read(tmp_path / "killed" / "episodes.csv")
+    assert len(episodes) == 4 and {r["phase"] for r in episodes} == {"warmstart"}
+    Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
+    for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
+        assert deterministic_columns(read(tmp_path / "killed" / name)) == \
+            deterministic_columns(read(tmp_path / "straight" / name)), name
+
+
+def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch):
+    config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, eval_every=160, checkpoint_every=160,
+                  profile="randomised:0.1", rl={"n_steps": 40, "batch_size": 16})
+    Trainer(config, tmp_path / "straight", show_progress=False).run()
+    _stopped_after_two_checkpoints(config, tmp_path / "killed", monkeypatch)
+    Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
+    for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
+        assert deterministic_columns(read(tmp_path / "killed" / name)) == \
+            deterministic_columns(read(tmp_path / "straight" / name)), name

@@ -25,6 +25,8 @@ def register(subparsers) -> None:
     p.add_argument("--settle-sweep", action="store_true",
                    help="one episode from each reset settle (1-10 ticks) instead of --episodes random resets")
     p.add_argument("--profile", default="nominal", help="reality-gap profile (nominal, randomised:R, low_friction, ...)")
+    p.add_argument("--action-noise", type=float, default=0.0,
+                   help="std of a Gaussian RL action added to the base controller (exploration it must survive)")
     p.add_argument("--video", help="MP4 of the first episode")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_rollout)
@@ -70,7 +72,8 @@ def cmd_rollout(args) -> int:
         gait = file_gait
     config = RolloutConfig(gait=gait or "sine", theta=None if theta is None else tuple(theta),
                            random_theta=args.random, episodes=args.episodes, seed=args.seed,
-                           settle_sweep=args.settle_sweep, video=video, env_kwargs={"profile": args.profile})
+                           settle_sweep=args.settle_sweep, video=video, env_kwargs={"profile": args.profile},
+                           action_noise=args.action_noise)
     result = run_rollout(config)
     result.pop("config")
     emit(result, args.json, title=f"rollout of the base controller ({result['gait']})")

@@ -49,7 +49,7 @@ def load_walker(policy_run: str | Path | None = None, params_file: str | Path | 
     if policy_run is not None:
         from arrl.experiments.policy import load_best
 
-        config, env, policy = load_best(policy_run)
+        config, env, policy = load_best(policy_run, profile="nominal")  # the demo's robot is the nominal one
         return env, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
     path = Path(params_file) if params_file is not None else DEFAULT_PARAMS
     from arrl.envs.bipedal import BipedalWalkEnv

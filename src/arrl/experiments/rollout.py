@@ -64,6 +64,9 @@ class RolloutConfig:
     episodes: int = 5  # episodes, reset seeds seed, seed + 1, ...
     seed: int = 0
     settle_sweep: bool = False  # instead: one episode per settle tick count of the env's reset range
+    # std of a Gaussian RL action added to pi_theta' (action units, clipped to [-1, 1]): how much
+    # exploration noise the gait survives; 0: the base controller alone
+    action_noise: float = 0.0
     video: str | None = None  # MP4 of the first episode, or None
     env_kwargs: dict = field(default_factory=dict)  # further BipedalWalkEnv arguments
 
@@ -71,6 +74,8 @@ class RolloutConfig:
         object.__setattr__(self, "gait", check_gait(self.gait))
         if self.episodes < 1:
             raise ValueError(f"episodes must be >= 1, got {self.episodes}")
+        if not self.action_noise >= 0:
+            raise ValueError(f"action_noise must be >= 0, got {self.action_noise}")
         if self.theta is not None:
             if self.random_theta:
                 raise ValueError("give theta or random_theta, not both")
@@ -114,7 +119,15 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
         resets = [(config.seed + i, None) for i in range(config.episodes)]
     film = _FirstEpisodeFilm(config.video, env) if config.video else None
     try:
-        episodes = [run_episode(env, None, seed, settle, film if (film and i == 0) else None)
+        policy = None
+        if config.action_noise:
+            rng = np.random.default_rng(config.seed)
+            shape = env.action_space.shape
+
+            def policy(_obs):
+                return np.clip(config.action_noise * rng.standard_normal(shape), -1.0, 1.0).astype(np.float32)
+
+        episodes = [run_episode(env, policy, seed, settle, film if (film and i == 0) else None)
                     for i, (seed, settle) in enumerate(resets)]
     finally:
         if film:

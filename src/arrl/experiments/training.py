@@ -87,7 +87,7 @@ def train_and_report(config: TrainConfig, out: str | Path, resume: bool = False,
     if config.video_seconds > 0:
         from arrl.experiments.policy import load_best
 
-        _, env, policy = load_best(out)
+        _, env, policy = load_best(out, profile="nominal")
         video = Path(out) / "best.mp4"
         try:
             record_video(env, policy, video, config.video_seconds, seed=config.seed)

@@ -113,16 +113,24 @@ class TrainConfig:
 
 
 PRESETS = {
-    # The paper's settings (section IV-A and the original code): 3e6 steps, H = 10, optimiser after 1000 episodes.
-    "paper": {},
-    # Sized for 30 minutes on 2 cores. At ~100 RL steps/s, 1.2e5 steps are ~120 episodes: with the
-    # paper's H = 10 and 1000 warm-up episodes the optimiser would never act. Instead a pure
-    # black-box warm start (zero RL action, no gradient updates, at simulator speed) tunes theta'
-    # first: 400 CMA steps, each theta' scored on 2 resets, from three CMA-ES side by side with a
-    # wide first step (the fast Rose gaits lie on a narrow ridge of omega and A; one CMA from one
-    # start finds it for some seeds only); its 5 best then run from every reset and the agent
-    # starts from the best that never fell. 20 episodes later ARRL continues the same optimiser
-    # with H = 3.
+    # The paper's settings (section IV-A and the original code): 3e6 steps, H = 10, optimiser after 1000
+    # episodes, plain TD3 on one env, the nominal robot, and the paper's additive residual
+    # a' = pi_theta + pi_theta' (section III-C; the original code's integrated form is --residual-form integrated).
+    "paper": {"residual_form": "additive", "profile": "nominal", "n_envs": 1},
+    # Sized for 30 minutes on 2 cores (docs/learning.md, README "Training" for the figures).
+    # 1. A pure black-box warm start on the nominal robot (zero RL action, at simulator speed):
+    #    400 CMA steps, each theta' scored on 2 resets, from three CMA-ES side by side with a wide
+    #    first step (the fast Rose gaits lie on a narrow ridge of omega and A). On the randomised
+    #    robot the same search settles on standing still, which never falls. Its 5 best run from
+    #    every reset; the agent starts from the best that never fell.
+    # 2. ARRL on the randomised robot: SB3 PPO (about 9x TD3's env steps/s here) over 2 envs in
+    #    subprocesses, the paper's additive residual, zero-initialised action layer and a small
+    #    initial std (log-std -3: 0.05 per action, 0.0075 rad on the hind targets). The tuned gait
+    #    is that sensitive: on randomised:0.1 it falls in 11 of 20 episodes alone, 13 of 20 under
+    #    noise of std 0.05 and 20 of 20 under std 0.22 (log-std -1.5), where the optimiser's
+    #    fitness would score the noise. The integrated form turns any noise into a random walk of
+    #    the hind offsets. The same CMA continues with H = 3 after 20 episodes, told only returns
+    #    of episodes that ran with its candidate.
     "quick": {
         "agent": "ppo",
         "optimiser": "cmaes",
@@ -142,7 +150,7 @@ PRESETS = {
         "bb_warmstart_finalists": 5,
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
-        "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
+        "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -3.0},
     },
 }
 
