@@ -31,7 +31,7 @@ def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
     run = Path(run)
     out = Path(out) if out else run / "learning_curve.png"
     episodes, evals, told = _read(run / "episodes.csv"), _read(run / "evals.csv"), _read(run / "optimiser.csv")
-    fig, (ax, ax_fit) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, height_ratios=[3, 1.3])
+    fig, (ax, ax_fit) = plt.subplots(2, 1, figsize=(8, 7), sharex=True, height_ratios=[3, 1.3])
     if episodes:
         steps = np.array([float(r["step"]) for r in episodes])
         returns = np.array([float(r["return"]) for r in episodes])
@@ -49,9 +49,9 @@ def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
                     label="evaluation: its theta' alone (zero residual)")
         ax.plot(steps, [float(r["best_return"]) for r in evals], "k--", label="best so far")
     ax.set_ylabel("return")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=7, frameon=False)  # above the data
     ax.grid(alpha=0.3)
-    ax.set_title(run.name)
+    fig.suptitle(run.name)
     if told:
         ax_fit.plot([float(r["step"]) for r in told], [-float(r["fitness"]) for r in told], ".-", ms=3)
     ax_fit.set_ylabel("optimiser:\n-fitness")
