@@ -377,14 +377,14 @@ def test_parallel_envs_same_seed_same_metrics(tmp_path):
     assert runs[0] == runs[1]
 
 
-def _stopped_after_two_checkpoints(config, out, monkeypatch) -> None:
-    """Run until the second checkpoint is written, then stop as Ctrl-C would."""
+def _stopped_after_checkpoints(config, out, monkeypatch, checkpoints: int = 2) -> None:
+    """Run until the given number of checkpoints is written, then stop as Ctrl-C would."""
     original, calls = Trainer.checkpoint, []
 
     def checkpoint_then_stop(self):
         path = original(self)
         calls.append(path)
-        if len(calls) == 2:
+        if len(calls) == checkpoints:
             raise KeyboardInterrupt
         return path
 
@@ -394,14 +394,15 @@ def _stopped_after_two_checkpoints(config, out, monkeypatch) -> None:
     monkeypatch.setattr(Trainer, "checkpoint", original)
 
 
-def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tmp_path, monkeypatch):
+@pytest.mark.parametrize("stop_at", [2, 3])  # in the warm start; right after it, before any RL step
+def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tmp_path, monkeypatch, stop_at):
     config = tiny(agent="ppo", optimiser="cmaes", bb_warmstart_episodes=6, checkpoint_every=2 * EPISODE,
                   eval_every=120, steps=240, rl={"n_steps": 40, "batch_size": 16})
     Trainer(config, tmp_path / "straight", show_progress=False).run()
 
-    _stopped_after_two_checkpoints(config, tmp_path / "killed", monkeypatch)  # the warm start not finished
+    _stopped_after_checkpoints(config, tmp_path / "killed", monkeypatch, stop_at)
     episodes = read(tmp_path / "killed" / "episodes.csv")
-    assert len(episodes) == 4 and {r["phase"] for r in episodes} == {"warmstart"}
+    assert len(episodes) == 2 * stop_at and {r["phase"] for r in episodes} == {"warmstart"}
     Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
     for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
         assert deterministic_columns(read(tmp_path / "killed" / name)) == \
@@ -412,7 +413,7 @@ def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path,
     config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, eval_every=160, checkpoint_every=160,
                   profile="randomised:0.1", rl={"n_steps": 40, "batch_size": 16})
     Trainer(config, tmp_path / "straight", show_progress=False).run()
-    _stopped_after_two_checkpoints(config, tmp_path / "killed", monkeypatch)
+    _stopped_after_checkpoints(config, tmp_path / "killed", monkeypatch)
     Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
     for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
         assert deterministic_columns(read(tmp_path / "killed" / name)) == \

@@ -145,6 +145,8 @@ class Trainer:
             # loaded without an env: SB3 would reseed the envs (and us) on load; RNGs are restored below
             self.model = cls.load(folder / "agent.zip", device="cpu")
             self.model.set_env(self.vec_env, force_reset=False)
+            if self.counters.main_steps == 0:  # stopped before the first RL step: seed the first
+                self.vec_env.seed(c.seed)  # reset as the fresh agent did (SB3 seeds its env once)
             if (folder / "replay_buffer.pkl").exists():
                 self.model.load_replay_buffer(folder / "replay_buffer.pkl")
             self.model.action_space.np_random.bit_generator.state = saved["action_space_rng"]
