@@ -54,7 +54,8 @@ class SimRobot:
 
     @property
     def is_nominal(self) -> bool:
-        return self.profile.name == "nominal"
+        """Every axis of the profile is its identity: nothing to draw."""
+        return self.profile.is_nominal
 
     @property
     def latency_steps(self) -> int:
