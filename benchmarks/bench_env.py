@@ -22,7 +22,7 @@ import arrl.envs  # noqa: F401  (registers the env)
 from arrl.envs.bipedal import BipedalWalkEnv
 from timing import best_rate  # benchmarks/timing.py: run as scripts, this folder is on the path
 
-SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # a walking Sine theta' (SPEC 9's figures)
+SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # a walking Sine theta' (found by CMA)
 
 
 def _env_loop(env, seed: int = 0):

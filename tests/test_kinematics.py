@@ -1,4 +1,4 @@
-"""FK/IK agree with MuJoCo; the standing equation balances the real model (SPEC 3, 9)."""
+"""FK/IK agree with MuJoCo; the standing equation balances the real model (paper eq. 1)."""
 
 import mujoco
 import numpy as np
@@ -61,7 +61,7 @@ def test_planar_jacobian_matches_finite_differences():
 def test_standing_equation_reproduces_the_prototype_stance():
     g = StandingGeometry.from_params()
     hip = standing_hip(-1.0, 0.51, g)
-    assert hip == pytest.approx(-0.86, abs=0.02)  # SPEC 9
+    assert hip == pytest.approx(-0.86, abs=0.02)  # the centred stance
     assert standing_pitch(hip, -1.0, g) == pytest.approx(1.27, abs=0.01)
     with pytest.raises(ValueError):
         standing_hip(-1.0, 0.05, g)

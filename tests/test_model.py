@@ -1,4 +1,4 @@
-"""The compiled MuJoCo model reproduces the parameter set (SPEC section 2)."""
+"""The compiled MuJoCo model reproduces the parameter set."""
 
 import dataclasses
 
@@ -14,7 +14,7 @@ def test_total_mass_matches_parameter_sum():
     summary = model_summary()
     assert summary["total_mass"] == pytest.approx(MINI_CHEETAH.mass_sum(), rel=0.02)
     without_sticks = summary["total_mass"] - 2 * MINI_CHEETAH.stick.mass
-    assert without_sticks == pytest.approx(8.9, abs=0.15)  # SPEC: about 8.9 kg plus the sticks
+    assert without_sticks == pytest.approx(8.9, abs=0.15)  # MiniCheetah.h: about 8.9 kg, plus the sticks
 
 
 def test_twelve_actuated_joints_in_mit_order():
@@ -38,7 +38,7 @@ def test_max_leg_length_from_fk():
 def test_standing_geometry_derived_from_the_stick():
     g = StandingGeometry.from_params()
     assert g.gamma == pytest.approx(0.97213, abs=1e-3)  # the original's value
-    assert g.l == pytest.approx(0.172, abs=1e-3)  # SPEC 9, not the original's 0.184
+    assert g.l == pytest.approx(0.172, abs=1e-3)  # from our stick geometry, not the original's 0.184
     assert (g.a, g.b, g.c) == (0.38, 0.209, 0.195)
     moved = dataclasses.replace(MINI_CHEETAH, stick=dataclasses.replace(MINI_CHEETAH.stick, offset_below_knee=0.09))
     higher = StandingGeometry.from_params(moved)  # nothing typed in: it moves with the stick

@@ -1,4 +1,4 @@
-"""The stances hold under the joint PD; sticks touch only in the bipedal stance (SPEC 2, 3, 9)."""
+"""The stances hold under the joint PD; sticks touch only in the bipedal stance."""
 
 import numpy as np
 import pytest

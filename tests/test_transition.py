@@ -1,4 +1,4 @@
-"""Quadruped <-> bipedal transitions (paper section II, SPEC 4): they end balanced, from perturbed
+"""Quadruped <-> bipedal transitions (paper section II): they end balanced, from perturbed
 starts and from the end of a walking episode; the stand-up keeps the CoM over the equivalent foot."""
 
 import json
@@ -17,7 +17,7 @@ from arrl.sim.simulator import Simulator
 
 FORWARD_PHASES = ["fold", "kneel", "hands_back", "stand_up", "settle"]
 REVERSE_PHASES = ["stop", "crouch", "hands_forward", "unkneel", "unfold"]
-# The Sine gait that walks (SPEC 9: A 0.013 m, omega 13.5 rad/s, dx 0.046 m) with front-arm PD
+# The Sine gait that walks (found by CMA: A 0.013 m, omega 13.5 rad/s, dx 0.046 m) with front-arm PD
 WALKING_THETA = (0.013 * 500 / 13.5, 13.5, 0.05, 0.005, 0.05, 0.005, 0.046)
 
 

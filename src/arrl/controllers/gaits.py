@@ -8,7 +8,7 @@ lift the foot backward; :class:`GaitGeometry` rotates the path into the leg plan
 ``frame_pitch`` (the stance pitch; 0 draws it in the leg plane itself) before the planar IK on
 the stance's knee branch (knee negative in the bipedal stance).
 
-Timing (SPEC 3): one gait cycle lasts 2T with T = pi / omega. A leg swings for tau in [0, T) and
+Timing (paper section III-C and the original code): one gait cycle lasts 2T with T = pi / omega. A leg swings for tau in [0, T) and
 is in stance for tau in [T, 2T); the right leg's tau is the cycle time, the left leg's lags by T.
 (x0, y0) is the foot at the stance. In stance every gait but Line slides the foot back from
 x0 + dx to x0 at floor height: x = x0 + dx - (tau - T) dx / T, y = y0.
@@ -41,7 +41,7 @@ def check_gait(gait: str | None) -> str | None:
 
 @dataclass(frozen=True)
 class GaitShape:
-    """The shape of one gait cycle: what the base controller's theta' sets (SPEC 3)."""
+    """The shape of one gait cycle: what the base controller's theta' sets (paper section III-C)."""
 
     amplitude: float  # A: foot lift in m (Sine, Rose); joint swing in rad (Line, Triangle)
     omega: float  # rad/s; the half period is T = pi / omega
@@ -126,7 +126,7 @@ def triangle_swing(tau, shape: GaitShape, geometry: GaitGeometry) -> tuple[np.nd
 
     e runs 0 -> 1 over the first move and 1 -> 0 over the second, so the second move is
     p = p2 + e (p1 - p2). The paper's second line (x1 - e (x2 - x1), and y dropping to y0 at T/2)
-    jumps at T/2; we follow the text and SPEC: both moves are eased and continuous.
+    jumps at T/2; we follow the text: both moves are eased and continuous.
     """
     p0, p1, p2 = triangle_corners(shape, geometry)
     ease = (np.sin(2 * shape.omega * tau - np.pi / 2) + 1) / 2
@@ -176,9 +176,9 @@ def leg_joint_targets(gait: str, tau, shape: GaitShape, geometry: GaitGeometry) 
 class GaitGenerator:
     """Per-tick hind-leg joint targets, one gait cycle at a time.
 
-    When a cycle starts, all its ticks are computed in one vectorised pass (SPEC 9: an IK per
+    When a cycle starts, all its ticks are computed in one vectorised pass (measured: an IK per
     tick in Python caps the env at ~730 steps/s), so a policy step is a slice of a table. A new
-    shape waits for the next cycle boundary: A and omega change only there (SPEC 3). A cycle
+    shape waits for the next cycle boundary: A and omega change only there (the original code). A cycle
     holds whole ticks, tau = 0, dt, 2 dt, ... < 2T; the next starts again at tau = 0.
 
     Args:

@@ -1,6 +1,6 @@
 """Quadruped <-> bipedal transitions: named, timed phases of joint targets at the physics rate.
 
-Paper section II (Fig. 2) and SPEC 4. Quadruped -> bipedal:
+Paper section II (Fig. 2) and the original code. Quadruped -> bipedal:
 
 1. ``fold``: ramp to the original's folded legs, front (0, -1, 2), hind (0, -1.4, 2); hold.
 2. ``kneel``: the hind legs straighten under the hips, their knees passing through a straight

@@ -5,7 +5,7 @@ The project's convention is the Y-Z-X decomposition of the torso rotation
 positive nose-up**. It is singular only at yaw = +-pi/2, far from both stances: level
 quadruped (pitch ~ 0) and bipedal (pitch ~ 1.27 rad, torso near vertical), where a Z-Y-X
 decomposition would lose yaw. Pitch is the sagittal angle of the body x axis,
-``atan2(R[2, 0], R[0, 0])`` (SPEC 9). For small angles it matches the usual roll/yaw and
+``atan2(R[2, 0], R[0, 0])`` (regular at the near-vertical bipedal torso). For small angles it matches the usual roll/yaw and
 minus the usual pitch.
 """
 

@@ -41,9 +41,9 @@ THIGH_RADIUS = 0.016
 class ModelOptions:
     """Simulation options baked into the compiled model."""
 
-    timestep: float = 0.002  # s; SPEC: 0.002 or finer
+    timestep: float = 0.002  # s; the original's 2 ms tick, or finer
     integrator: str = "implicitfast"  # implicit in the PD damping: stable at kd of a few N m s/rad
-    default_kp: float = 80.0  # N m/rad, position-mode default (SPEC section 2)
+    default_kp: float = 80.0  # N m/rad, position-mode default (the original code)
     default_kd: float = 1.0  # N m s/rad
 
 
@@ -107,7 +107,7 @@ def build_spec(params: RobotParams = MINI_CHEETAH, options: ModelOptions = Model
     spec.modelname = params.name
     spec.compiler.degree = False
     spec.compiler.autolimits = True
-    # The published thigh inertia violates the triangle inequality (SPEC 9): let the
+    # The published thigh inertia violates the triangle inequality: let the
     # compiler nudge it to the nearest physical inertia rather than refuse it.
     spec.compiler.balanceinertia = True
     spec.option.timestep = options.timestep

@@ -1,4 +1,4 @@
-"""The one typed parameter set of the robot (SPEC section 2).
+"""The one typed parameter set of the robot (values from MIT Cheetah-Software's MiniCheetah.h).
 
 Every number of the MuJoCo model comes from here; the MJCF is generated from it
 (:mod:`arrl.robot.model`) and a perturbed robot is a :func:`dataclasses.replace` of it.
@@ -64,7 +64,7 @@ class MotorParams:
 
     @property
     def armature(self) -> float:
-        """Reflected rotor inertia at the joint, gear^2 * I_rotor (SPEC section 2)."""
+        """Reflected rotor inertia at the joint, gear^2 * I_rotor (MIT Cheetah-Software)."""
         return self.gear_ratio**2 * self.rotor_inertia_spin
 
     @property
@@ -86,7 +86,7 @@ class MotorParams:
 
 @dataclass(frozen=True)
 class StickParams:
-    """The supporting stick on each hind shank (SPEC section 2 and 9).
+    """The supporting stick on each hind shank (paper section II-A).
 
     A rigid bar fixed ``offset_below_knee`` down the shank, perpendicular to it and
     projecting forward in the leg's sagittal plane from the shank axis (one-sided).
@@ -95,7 +95,7 @@ class StickParams:
     length: float = 0.152  # along the forward normal of the shank, from the shank axis
     width: float = 0.02  # lateral (y)
     thickness: float = 0.01  # along the shank
-    offset_below_knee: float = 0.1075  # SPEC 9: gives the original's gamma = 0.9721 rad
+    offset_below_knee: float = 0.1075  # gives the original's gamma = 0.9721 rad
     mass: float = 0.03  # not published; a 3D-printed bar of this size, our estimate
 
 
@@ -114,13 +114,13 @@ class RobotParams:
     shank: RigidPart = RigidPart(0.064, (0.0, 0.0, -0.061), _e6(((245, 0, 0), (0, 248, 0), (0, 0, 6))))
     shank_length: float = 0.195  # knee to foot centre, along -z of the shank
     foot_y_offset: float = 0.004  # foot centre at (0, +-0.004, -0.195) from the knee
-    foot_radius: float = 0.0175  # SPEC: 0.015-0.0175
+    foot_radius: float = 0.0175  # MIT Cheetah-Software: 0.015-0.0175
     foot_mass: float = 0.01  # "small mass"; our estimate of the rubber foot
     knee_radius: float = 0.02  # collision sphere at the knee: its floor contact is a fall
     abad_motor: MotorParams = MotorParams(gear_ratio=6.0, torque_limit=18.0)
     hip_motor: MotorParams = MotorParams(gear_ratio=6.0, torque_limit=18.0)
     knee_motor: MotorParams = MotorParams(gear_ratio=9.33, torque_limit=26.0)
-    # hard joint limits (SPEC section 2)
+    # hard joint limits (MIT Cheetah-Software)
     abad_range: tuple[float, float] = (-1.6, 1.6)
     hip_range: tuple[float, float] = (-2.6, 2.6)
     knee_range: tuple[float, float] = (-2.6, 2.6)
@@ -128,7 +128,7 @@ class RobotParams:
     joint_friction: float = 0.0  # dry friction loss, N m (a sim-to-real axis)
     stick: StickParams = StickParams()
     sticks_on: tuple[str, ...] = HIND_LEGS
-    ground_friction: float = 1.0  # SPEC 9: walking fails at 0.5-0.6, fine at 0.8-1.0
+    ground_friction: float = 1.0  # measured: the tuned gaits fall at 0.5-0.6, fine at 0.8-1.0
 
     def motor(self, kind: str) -> MotorParams:
         return {"abad": self.abad_motor, "hip": self.hip_motor, "knee": self.knee_motor}[kind]

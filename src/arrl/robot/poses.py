@@ -10,10 +10,10 @@ from arrl.robot.kinematics import StandingGeometry, leg_fk, standing_hip, standi
 from arrl.robot.params import LEG_NAMES, MINI_CHEETAH, RobotParams
 from arrl.robot.attitude import matrix_from_rpy, quat_from_matrix
 
-QUADRUPED_STANCE_LEG = (0.0, -0.8, 1.6)  # abad, hip, knee (SPEC 9: holds 10 s at 0.29 m)
-BIPED_KNEE = -1.0  # SPEC 3: the bipedal stance from the standing equation with knee -1 rad
-BIPED_FRONT_LEG = (0.0, -np.pi / 2, 0.998)  # SPEC 4: front legs at the end of the stand-up
-DEFAULT_K = 0.51  # CoM fraction along the torso that centres it over the equivalent foot (SPEC 9)
+QUADRUPED_STANCE_LEG = (0.0, -0.8, 1.6)  # abad, hip, knee (holds 10 s at 0.29 m, tests/test_stance.py)
+BIPED_KNEE = -1.0  # the bipedal stance from the standing equation with knee -1 rad
+BIPED_FRONT_LEG = (0.0, -np.pi / 2, 0.998)  # the original: front legs at the end of the stand-up
+DEFAULT_K = 0.51  # CoM fraction along the torso that centres it over the equivalent foot (README, model notes)
 
 
 @dataclass(frozen=True)

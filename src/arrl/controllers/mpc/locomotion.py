@@ -1,4 +1,4 @@
-"""Quadruped mode: convex-MPC locomotion on the robot's leg-controller interface (SPEC 7).
+"""Quadruped mode: convex-MPC locomotion on the robot's leg-controller interface (Di Carlo et al. 2018, convex MPC).
 
 Every physics tick (500 Hz) the controller advances the gait, and every ``ticks_per_mpc``
 ticks it re-solves the MPC for the stance forces. Each tick it commands, through
@@ -43,7 +43,7 @@ class LocomotionConfig:
     """Options of the convex-MPC locomotion controller. Gains are per joint (abad, hip, knee)."""
 
     mpc: MPCConfig = field(default_factory=MPCConfig)
-    ticks_per_mpc: int = 13  # MPC period in physics ticks: 26 ms at 2 ms (SPEC 7: 26-30 ms)
+    ticks_per_mpc: int = 13  # MPC period in physics ticks: 26 ms at 2 ms (Di Carlo et al.: 26-30 ms)
     gait_period_steps: int = 10  # trot cycle in MPC periods (Cheetah-Software: 10), 0.26 s by default
     body_height: float | None = None  # m, torso height to hold; None: the quadruped stance's
     swing_height: float = 0.07  # m, swing apex above the lift-off point

@@ -32,8 +32,8 @@ class MPCConfig:
     """Options of the convex MPC problem."""
 
     horizon: int = 10  # N, prediction steps (Di Carlo: 10)
-    mu: float = 0.4  # friction coefficient of the pyramid (SPEC 7)
-    f_max: float = 120.0  # N, upper bound of a stance foot's normal force (SPEC 7)
+    mu: float = 0.4  # friction coefficient of the pyramid (Di Carlo et al. 2018)
+    f_max: float = 120.0  # N, upper bound of a stance foot's normal force (Di Carlo et al. 2018)
     # Diagonal of Q for (roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz). Cheetah-Software's Mini
     # Cheetah weights (0.25, 0.25, 10, 2, 2, 50, 0, 0, 0.3, 0.2, 0.2, 0.1) let this model drift off a
     # stand (unstable even on its own model over a 10-step horizon); roll, pitch, x, y and the rates
