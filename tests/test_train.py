@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from arrl.learning.config import TrainConfig, resolve_config
+from arrl.learning.rundir import RunError
 from arrl.learning.trainer import Trainer
 
 EPISODE = 60  # steps per tiny episode (20 s in the real setting)
@@ -278,7 +279,7 @@ def test_cli_refuses_bad_combinations_before_starting(tmp_path, capsys):
 
 def test_refuses_to_overwrite_a_run(tmp_path):
     Trainer(tiny(agent="none", optimiser="cmaes", steps=60), tmp_path, show_progress=False).run()
-    with pytest.raises(FileExistsError):
+    with pytest.raises(RunError, match="already holds a run"):
         Trainer(tiny(agent="none", optimiser="cmaes", steps=60), tmp_path, show_progress=False).run()
 
 
@@ -394,15 +395,15 @@ def _stopped_after_checkpoints(config, out, monkeypatch, checkpoints: int = 2) -
     monkeypatch.setattr(Trainer, "checkpoint", original)
 
 
-@pytest.mark.parametrize("stop_at", [2, 3])  # in the warm start; right after it, before any RL step
+@pytest.mark.parametrize("stop_at", [3, 4])  # in the warm start; right after it, before any RL step
 def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tmp_path, monkeypatch, stop_at):
     config = tiny(agent="ppo", optimiser="cmaes", bb_warmstart_episodes=6, checkpoint_every=2 * EPISODE,
                   eval_every=120, steps=240, rl={"n_steps": 40, "batch_size": 16})
     Trainer(config, tmp_path / "straight", show_progress=False).run()
 
     _stopped_after_checkpoints(config, tmp_path / "killed", monkeypatch, stop_at)
-    episodes = read(tmp_path / "killed" / "episodes.csv")
-    assert len(episodes) == 2 * stop_at and {r["phase"] for r in episodes} == {"warmstart"}
+    episodes = read(tmp_path / "killed" / "episodes.csv")  # checkpoints: step 0, then every 2 episodes or more
+    assert 2 * (stop_at - 1) <= len(episodes) <= 6 and {r["phase"] for r in episodes} == {"warmstart"}
     Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
     for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
         assert deterministic_columns(read(tmp_path / "killed" / name)) == \

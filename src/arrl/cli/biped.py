@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from arrl.cli.common import CliError, emit, positive_int, writable_path
+from arrl import limits
+from arrl.cli.common import CliError, bounded, emit, with_limit, writable_path
 
 GAIT_CHOICES = ("line", "sine", "rose", "triangle", "none")
 
@@ -20,29 +21,35 @@ def register(subparsers) -> None:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--params", help="theta' parameter file (JSON: {\"gait\": ..., \"theta\": {...}})")
     source.add_argument("--random", action="store_true", help="theta' drawn in its ranges from the seed")
-    p.add_argument("--episodes", type=positive_int, default=5)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5, help=with_limit("episodes", limits.EPISODES))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
     p.add_argument("--settle-sweep", action="store_true",
                    help="one episode from each reset settle (1-10 ticks) instead of --episodes random resets")
     p.add_argument("--profile", default="nominal", help="reality-gap profile (nominal, randomised:R, low_friction, ...)")
-    p.add_argument("--action-noise", type=float, default=0.0,
-                   help="std of a Gaussian RL action added to the base controller (exploration it must survive)")
+    p.add_argument("--action-noise", type=bounded(limits.ACTION_NOISE), default=0.0,
+                   help=with_limit("std of a Gaussian RL action added to the base controller (exploration it must "
+                                   "survive)", limits.ACTION_NOISE))
     p.add_argument("--video", help="MP4 of the first episode")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_rollout)
 
     p = subparsers.add_parser("gait-search", help="black-box search of theta' for one gait, zero residual")
     p.add_argument("--gait", choices=GAIT_CHOICES[:-1], required=True)
-    p.add_argument("--budget", type=positive_int, default=150, help="candidates (episodes each)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--budget", type=bounded(limits.SEARCH_BUDGET), default=150,
+                   help=with_limit("candidates (episodes each)", limits.SEARCH_BUDGET))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
     p.add_argument("--optimiser", choices=("cmaes", "tbpsa", "bo"), default="cmaes")
     p.add_argument("--fitness", choices=("return", "distance"), default="return")
-    p.add_argument("--fall-penalty", type=float, default=500.0)
-    p.add_argument("--episodes-per-candidate", type=positive_int, default=2,
-                   help="episodes per candidate, reset settles spread over the range")
-    p.add_argument("--sigma", type=float, default=0.2, help="initial step in the unit cube of the ranges")
-    p.add_argument("--finalists", type=positive_int, default=5, help="best candidates run again from every reset")
-    p.add_argument("--verify-episodes", type=positive_int, default=5, help="rollout episodes of the chosen theta'")
+    p.add_argument("--fall-penalty", type=bounded(limits.FALL_PENALTY), default=500.0,
+                   help=with_limit("fitness penalty of a fall", limits.FALL_PENALTY))
+    p.add_argument("--episodes-per-candidate", type=bounded(limits.EPISODES), default=2,
+                   help=with_limit("episodes per candidate, reset settles spread over the range", limits.EPISODES))
+    p.add_argument("--sigma", type=bounded(limits.SEARCH_SIGMA), default=0.2,
+                   help=with_limit("initial step in the unit cube of the ranges", limits.SEARCH_SIGMA))
+    p.add_argument("--finalists", type=bounded(limits.EPISODES), default=5,
+                   help=with_limit("best candidates run again from every reset", limits.EPISODES))
+    p.add_argument("--verify-episodes", type=bounded(limits.EPISODES), default=5,
+                   help=with_limit("rollout episodes of the chosen theta'", limits.EPISODES))
     p.add_argument("--from", dest="start", help="parameter file whose theta' is the first candidate")
     p.add_argument("--out", required=True, help="output parameter file (JSON)")
     p.add_argument("--json", action="store_true")

@@ -9,11 +9,18 @@ import os
 import sys
 from pathlib import Path
 
+from arrl.limits import Limit
+
 USAGE_ERROR = 2
 
 
 class CliError(Exception):
     """A bad argument found after parsing; reported on one line, exit code 2."""
+
+
+def one_line(error: BaseException) -> str:
+    """An error's message on one line (a library's may span several)."""
+    return " ".join(str(error).split())
 
 
 class Parser(argparse.ArgumentParser):
@@ -34,6 +41,29 @@ def writable_path(value: str, suffixes: tuple[str, ...] = ()) -> Path:
     if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise CliError(f"cannot write {value!r}: permission denied")
     return path
+
+
+def bounded(limit: Limit):
+    """An argparse type for a number in ``limit`` (argparse names the option in its error)."""
+    def parse(value: str):
+        try:
+            number = int(value) if limit.integer else float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected {'an integer' if limit.integer else 'a number'} in {limit}, got {value!r}") from None
+        try:
+            limit.check("value", number)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be in {limit}, got {value!r}") from None
+        return number
+
+    parse.__name__ = "number"  # argparse shows the type's name in some messages
+    return parse
+
+
+def with_limit(text: str, limit: Limit) -> str:
+    """Help text that states the accepted range."""
+    return f"{text} (in {limit})".replace("%", "%%")
 
 
 def positive_float(value: str) -> float:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from arrl.cli.common import CliError, emit, writable_path
+from arrl import limits
+from arrl.cli.common import bounded, emit, with_limit, writable_path
 
 
 def register(subparsers) -> None:
@@ -13,8 +14,9 @@ def register(subparsers) -> None:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--policy", metavar="RUN_DIR", help="a training run folder: its best policy and theta'")
     source.add_argument("--params", metavar="FILE", help="a theta' JSON file: base controller alone")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--walk-seconds", type=float, default=20.0, help="bipedal walking, s at most")
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
+    p.add_argument("--walk-seconds", type=bounded(limits.SIM_SECONDS), default=20.0,
+                   help=with_limit("bipedal walking at most", limits.SIM_SECONDS))
     p.add_argument("--video", help="MP4 of the whole run")
     p.add_argument("--figure", help="timeline PNG (mode, height, pitch, x)")
     p.add_argument("--json", action="store_true")
@@ -24,8 +26,6 @@ def register(subparsers) -> None:
 def cmd_demo(args) -> int:
     video = writable_path(args.video, (".mp4",)) if args.video else None
     figure = writable_path(args.figure, (".png",)) if args.figure else None
-    if args.walk_seconds <= 0:
-        raise CliError(f"--walk-seconds must be positive, got {args.walk_seconds}")
     from arrl.experiments.demo import DemoConfig, run_demo
 
     import sys

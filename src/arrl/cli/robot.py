@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from arrl.cli.common import emit, positive_float, positive_int, writable_path
+from arrl import limits
+from arrl.cli.common import bounded, emit, with_limit, writable_path
 
 POSES = ("quadruped", "biped")
 
@@ -15,15 +16,17 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("render", help="render a still of a stance, headless")
     p.add_argument("--pose", choices=POSES, default="quadruped")
     p.add_argument("--out", required=True, help="output PNG file")
-    p.add_argument("--width", type=positive_int, default=640)
-    p.add_argument("--height", type=positive_int, default=480)
+    p.add_argument("--width", type=bounded(limits.IMAGE_SIZE), default=640, help=with_limit("pixels", limits.IMAGE_SIZE))
+    p.add_argument("--height", type=bounded(limits.IMAGE_SIZE), default=480, help=with_limit("pixels", limits.IMAGE_SIZE))
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser("stand", help="hold a stance under the joint PD and report it")
     p.add_argument("--mode", choices=POSES, default="quadruped")
-    p.add_argument("--seconds", type=positive_float, default=10.0)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--perturbation", type=float, default=0.05, help="rad, initial joint perturbation")
+    p.add_argument("--seconds", type=bounded(limits.SIM_SECONDS), default=10.0,
+                   help=with_limit("simulated time", limits.SIM_SECONDS))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
+    p.add_argument("--perturbation", type=bounded(limits.PERTURBATION), default=0.05,
+                   help=with_limit("initial joint perturbation", limits.PERTURBATION))
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_stand)
 

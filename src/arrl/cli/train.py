@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from arrl.cli.common import CliError, emit, positive_int
+from arrl import limits
+from arrl.cli.common import CliError, bounded, emit, with_limit
 
 
 def register(subparsers) -> None:
@@ -13,19 +15,23 @@ def register(subparsers) -> None:
         description="Without arguments: the quick preset (ARRL, PPO + CMA, Rose, additive residual, "
                     "trained on randomised:0.1; about 30 min on 2 cores).",
     )
-    p.add_argument("--preset", choices=("quick", "paper"), default="quick", help="base settings (default quick)")
+    p.add_argument("--preset", choices=("quick", "paper"), help="base settings (default quick)")
     p.add_argument("--agent", help="td3 | sac | ppo | none | module:Class (any SB3-API agent)")
     p.add_argument("--optimiser", help="cmaes | tbpsa | bo | none")
     p.add_argument("--gait", help="line | sine | rose | triangle")
-    p.add_argument("--steps", type=positive_int, help="env steps of the main phase (t_max)")
-    p.add_argument("--seed", type=int, help="seed of everything (default 0)")
+    p.add_argument("--steps", type=bounded(limits.TRAIN_STEPS),
+                   help=with_limit("env steps of the main phase (t_max); with --resume: may only grow", limits.TRAIN_STEPS))
+    p.add_argument("--seed", type=bounded(limits.SEED), help=with_limit("seed of everything (default 0)", limits.SEED))
     p.add_argument("--residual-form", choices=("additive", "integrated"),
                    help="additive: the paper's a' = pi + pi_theta'; integrated: the original code's hind offsets")
     p.add_argument("--profile", help="reality-gap profile of the training envs (nominal, randomised:R, ...)")
     p.add_argument("--eval-profile", help="profile of the evaluations that pick the best policy")
-    p.add_argument("--n-envs", type=positive_int, help="training envs of the RL phase (one subprocess each)")
+    p.add_argument("--n-envs", type=bounded(limits.TRAIN_ENVS),
+                   help=with_limit("training envs of the RL phase (one subprocess each)", limits.TRAIN_ENVS))
     p.add_argument("--out", help="run folder (default runs/<preset>-<agent>-<optimiser>-<gait>-s<seed>)")
-    p.add_argument("--resume", action="store_true", help="continue the run folder's last checkpoint")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run folder's newest complete checkpoint; other options must agree with the "
+                        "run's config (only --steps may grow, recorded in its history)")
     p.add_argument("--config", help="JSON file of TrainConfig fields (nested 'rl' for RL settings)")
     p.add_argument("--no-progress", action="store_true", help="no live progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -38,28 +44,69 @@ def register(subparsers) -> None:
     p.add_argument("--run", required=True, help="run folder")
     p.add_argument("--profile", help="reality-gap profile (default: the run's evaluation profile); "
                                      "nominal, randomised:R, or a fixed one of arrl/robots/profiles.toml")
-    p.add_argument("--episodes", type=positive_int, default=5)
-    p.add_argument("--seed", type=int, default=12345, help="seed of the first fresh episode")
+    p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5, help=with_limit("episodes", limits.EPISODES))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=12345,
+                   help=with_limit("seed of the first fresh episode", limits.SEED))
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
+
+
+# options of ``arrl train`` that set a TrainConfig field of the same name
+_FIELD_OPTIONS = ("agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs")
+
+
+def _resume_config(args):
+    """The run's own config; every option given must agree with it (``--steps`` may only grow)."""
+    import dataclasses
+
+    from arrl.experiments.policy import load_run_config
+    from arrl.learning.config import resolve_config
+
+    config = load_run_config(args.out)
+    explicit = {name: getattr(args, name) for name in _FIELD_OPTIONS if getattr(args, name) is not None}
+    source = {name: f"--{name.replace('_', '-')} {value}" for name, value in explicit.items()}
+    asked = dict(explicit)
+    if args.preset or args.config:  # what the preset and file set, with the options on top
+        from arrl.learning.config import PRESETS
+
+        resolved = resolve_config(args.preset or "quick", args.config, **explicit).to_dict()
+        for name in PRESETS[args.preset] if args.preset else ():
+            source.setdefault(name, f"{name} {resolved[name]} (from --preset {args.preset})")
+        for name in json.loads(Path(args.config).read_text()) if args.config else ():
+            source[name] = source.get(name) if name in explicit else f"{name} {resolved[name]} (from --config)"
+        asked = {name: resolved[name] for name in source if name not in ("steps", "history")}
+    saved = config.to_dict()
+    clashes = []
+    for name, value in sorted(asked.items()):
+        if json.dumps(value, sort_keys=True, default=list) != json.dumps(saved.get(name), sort_keys=True, default=list):
+            clashes.append(f"{source[name]} but the run has {saved.get(name)}")
+    if clashes:
+        raise CliError(f"--resume: {', '.join(clashes)}; a resume continues the same run (only --steps may grow)")
+    if args.steps is not None:
+        if args.steps < config.steps:
+            raise CliError(f"--resume: --steps {args.steps} is below the run's {config.steps}; it may only grow")
+        config = dataclasses.replace(config, steps=args.steps)
+    return config
 
 
 def cmd_train(args) -> int:
     from arrl.learning.config import resolve_config
 
     if args.config and not Path(args.config).is_file():
-        raise CliError(f"config file {args.config!r} not found")
+        raise CliError(f"--config {args.config!r}: file not found")
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise CliError(f"--out {args.out!r} is a file; name a run folder")
     if args.resume:
         if not args.out:
             raise CliError("--resume needs --out RUN_DIR")
-        from arrl.experiments.policy import load_run_config
-
-        config = load_run_config(args.out)  # the run's own config is authoritative
+        if not Path(args.out, "config.json").is_file():
+            raise CliError(f"--resume: --out {args.out!r} holds no run (no config.json)")
+        config = _resume_config(args)
     else:
-        config = resolve_config(args.preset, args.config, agent=args.agent, optimiser=args.optimiser,
+        config = resolve_config(args.preset or "quick", args.config, agent=args.agent, optimiser=args.optimiser,
                                 gait=args.gait, steps=args.steps, seed=args.seed, residual_form=args.residual_form,
                                 profile=args.profile, eval_profile=args.eval_profile, n_envs=args.n_envs)
-    out = args.out or f"runs/{args.preset}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
+    out = args.out or f"runs/{args.preset or 'quick'}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
     if not args.resume and Path(out, "config.json").exists():
         raise CliError(f"{out} already holds a run; use --resume or another --out")
     from arrl.experiments.training import train_and_report

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from arrl.cli.common import emit, writable_path
+from arrl import limits
+from arrl.cli.common import bounded, emit, with_limit, writable_path
 
 
 def register(subparsers) -> None:
@@ -11,10 +12,13 @@ def register(subparsers) -> None:
         description="Run one transition and report its phases; exit code 1 when a phase misses its exit condition.")
     p.add_argument("--to", choices=("biped", "quad"), default="biped",
                    help="biped: stand up from the quadruped stance; quad: get down from the bipedal stance")
-    p.add_argument("--seed", type=int, default=0, help="seeds the initial joint perturbation")
-    p.add_argument("--perturbation", type=float, default=0.05, help="rad, uniform +- on every initial joint angle")
-    p.add_argument("--hold", type=float, default=0.0, metavar="S",
-                   help="after --to biped, balance S seconds under the PD base controller (no gait)")
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0,
+                   help=with_limit("seeds the initial joint perturbation", limits.SEED))
+    p.add_argument("--perturbation", type=bounded(limits.PERTURBATION), default=0.05,
+                   help=with_limit("uniform +- on every initial joint angle", limits.PERTURBATION))
+    p.add_argument("--hold", type=bounded(limits.Limit(0.0, limits.SIM_SECONDS.high, "s")), default=0.0, metavar="S",
+                   help=with_limit("after --to biped, balance S seconds under the PD base controller (no gait)",
+                                   limits.Limit(0.0, limits.SIM_SECONDS.high, "s")))
     p.add_argument("--video", help="write an MP4 of the run (MUJOCO_GL=egl)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_transition)

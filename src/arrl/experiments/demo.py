@@ -80,6 +80,7 @@ class _Recorder:
         self.mode = MODES[0]
 
     def sample(self, _sim=None) -> None:
+        self.sim.check_stable()
         state = self.sim.state()
         nose = state.base_rot[:, 0]
         tilt = float(np.arctan2(nose[2], np.hypot(nose[0], nose[1])))  # nose-up pitch, any heading

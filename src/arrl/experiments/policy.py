@@ -11,11 +11,31 @@ from arrl.learning.config import TrainConfig
 from arrl.learning.trainer import make_env
 
 
+def read_json(path: Path) -> dict:
+    """A JSON object file the project wrote; anything else is a ``ValueError`` naming the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path} is not a readable JSON file ({type(error).__name__}: {error})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} does not hold a JSON object")
+    return data
+
+
 def load_run_config(run: str | Path) -> TrainConfig:
+    import dataclasses
+
     path = Path(run) / "config.json"
     if not path.exists():
         raise ValueError(f"{run} is not a run folder (no config.json)")
-    return TrainConfig(**json.loads(path.read_text()))
+    data = read_json(path)
+    unknown = set(data) - {f.name for f in dataclasses.fields(TrainConfig)}
+    if unknown:
+        raise ValueError(f"{path}: unknown fields {', '.join(sorted(unknown))}")
+    try:
+        return TrainConfig(**data)
+    except TypeError as error:
+        raise ValueError(f"{path}: {error}") from None
 
 
 def load_best(run: str | Path, profile: str | None = None):
@@ -26,17 +46,24 @@ def load_best(run: str | Path, profile: str | None = None):
     best = run / "best" / "theta.json"
     if not best.exists():
         raise ValueError(f"{run} has no best policy yet (no best/theta.json)")
-    saved = json.loads(best.read_text())
+    saved = read_json(best)
     from arrl.controllers.base_controller import THETA_NAMES
 
     env = make_env(config, profile)
-    env.set_theta(np.array([saved["theta"][n] for n in THETA_NAMES]))
+    try:
+        env.set_theta(np.array([saved["theta"][n] for n in THETA_NAMES], float))
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{best}: no valid theta' ({type(error).__name__}: {error})") from None
     policy = None
     if (run / "best" / "agent.zip").exists():
         from arrl.learning.agents import resolve_agent_class
         from arrl.envs.episodes import sb3_policy
 
-        policy = sb3_policy(resolve_agent_class(config.agent).load(run / "best" / "agent.zip", device="cpu"))
+        try:
+            model = resolve_agent_class(config.agent).load(run / "best" / "agent.zip", device="cpu")
+        except Exception as error:  # a truncated or foreign zip: one line naming the file
+            raise ValueError(f"{run / 'best' / 'agent.zip'} cannot be loaded ({type(error).__name__}: {error})") from None
+        policy = sb3_policy(model)
     return config, env, policy
 
 
@@ -47,7 +74,11 @@ def initial_theta(run: str | Path, main_phase: bool = False) -> np.ndarray:
 
     from arrl.controllers.base_controller import THETA_NAMES
 
-    with open(Path(run) / "episodes.csv", newline="") as f:
-        rows = csv.DictReader(f)
-        first = next(r for r in rows if not main_phase or r["phase"] != "warmstart")
-    return np.array([float(first[f"theta_{n}"]) for n in THETA_NAMES])
+    path = Path(run) / "episodes.csv"
+    try:
+        with open(path, newline="") as f:
+            rows = csv.DictReader(f)
+            first = next(r for r in rows if not main_phase or r["phase"] != "warmstart")
+        return np.array([float(first[f"theta_{n}"]) for n in THETA_NAMES])
+    except (OSError, UnicodeDecodeError, csv.Error, StopIteration, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable episode log ({type(error).__name__}: {error})") from None

@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from arrl import limits
 from arrl.robot.params import JOINT_NAMES
 from arrl.robot.poses import biped_stance, quadruped_stance
 from arrl.sim.simulator import Simulator
@@ -26,10 +27,8 @@ class StandConfig:
     def __post_init__(self):
         if self.mode not in STANCES:
             raise ValueError(f"unknown mode {self.mode!r}; choose from {', '.join(STANCES)}")
-        if not self.seconds > 0:
-            raise ValueError(f"seconds must be positive, got {self.seconds}")
-        if self.perturbation < 0:
-            raise ValueError(f"perturbation must be >= 0, got {self.perturbation}")
+        limits.SIM_SECONDS.check("seconds", self.seconds)
+        limits.PERTURBATION.check("perturbation", self.perturbation)
 
 
 def run_stand(config: StandConfig = StandConfig(), sim: Simulator | None = None) -> dict:
@@ -46,6 +45,7 @@ def run_stand(config: StandConfig = StandConfig(), sim: Simulator | None = None)
     fell = False
     for _ in range(0, n_ticks, chunk):
         sim.step(chunk, track_torque=True)
+        sim.check_stable()
         state = sim.state()
         if sim.time > 0.5:  # after the initial settle
             max_roll = max(max_roll, abs(state.roll))

@@ -16,8 +16,11 @@ from arrl.learning.trainer import Trainer
 def _read(path: Path) -> list[dict]:
     if not path.exists():
         return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    try:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise ValueError(f"{path} is not a readable CSV ({error})") from None
 
 
 def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:

@@ -61,6 +61,7 @@ def hold_biped(sim: Simulator, pitch_ref: float, seconds: float, theta=HOLD_THET
     next_frame = sim.time + frame_period
     for _ in range(int(round(seconds / (ticks * sim.dt)))):
         sim.step_ctrl_sequence(sim.position_targets_to_ctrl(controller.step(state, ticks)))
+        sim.check_stable()
         state = sim.state()
         worst = max(worst, abs(state.pitch - pitch_ref))
         if on_frame is not None and sim.time >= next_frame:
@@ -93,6 +94,7 @@ def run_transition(config: TransitionRunConfig = TransitionRunConfig(), sim: Sim
     with VideoWriter(config.video, fps=fps) as video:
         on_frame = (lambda s: video.append(renderer.frame(s.data))) if renderer else None
         result = run(sim, config.transition, targets, on_frame)
+        sim.check_stable()
         hold = None
         if config.hold_s > 0 and result.success:
             hold = hold_biped(sim, result.pitch_ref, config.hold_s, config.hold_theta, on_frame,

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arrl import limits
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
 from arrl.controllers.mpc.srb import euler_zyx
 from arrl.robot.attitude import quat_from_matrix
@@ -52,8 +53,9 @@ class TrotConfig:
             raise ValueError(f"transient ({self.transient} s) must be shorter than seconds ({self.seconds} s)")
         if self.perturbation < 0 or self.push < 0 or not self.push_duration > 0:
             raise ValueError("perturbation and push must be >= 0, push_duration > 0")
-        if not all(np.isfinite([self.vx, self.vy, self.yaw_rate])):
-            raise ValueError("the command must be finite")
+        for name, limit in (("vx", limits.TROT_VX), ("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE),
+                            ("push", limits.PUSH), ("seconds", limits.SIM_SECONDS)):
+            limit.check(name, getattr(self, name))
         if self.recovery_window > self.seconds / 2:
             raise ValueError("recovery_window must be at most half the run")
 
@@ -90,6 +92,7 @@ def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) ->
             start = time.perf_counter()
             controller.step(chunk)
             wall += time.perf_counter() - start
+            sim.check_stable()
             state = sim.state()
             if on_sample:
                 on_sample(state)

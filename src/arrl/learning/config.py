@@ -46,10 +46,12 @@ class TrainConfig:
     # starts from the best of them that never fell (0: from the optimiser's recommendation)
     eval_every: int = 10_000  # env steps between evaluations
     eval_episodes: int = 5  # deterministic episodes per evaluation
-    checkpoint_every: int = 10_000  # env steps between checkpoints (rounded to evaluation points)
+    checkpoint_every: int = 10_000  # env steps between checkpoints, in every phase (the RL phase's at rollout starts)
+    checkpoint_minutes: float | None = 10.0  # also checkpoint after this many minutes of wall time (None: steps only)
     video_seconds: float = 20.0  # length of the best policy's video at the end (0: no video)
     rl: RLConfig = field(default_factory=RLConfig)
     env_kwargs: dict = field(default_factory=dict)  # extra BipedalWalkEnv arguments
+    history: list = field(default_factory=list)  # what resumes changed: [{"time": ..., "steps": [old, new]}]
 
     def __post_init__(self):
         if isinstance(self.rl, dict):
@@ -80,6 +82,8 @@ class TrainConfig:
                      "eval_episodes", "checkpoint_every", "n_envs"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.checkpoint_minutes is not None and not self.checkpoint_minutes > 0:
+            raise ValueError(f"checkpoint_minutes must be > 0 or None, got {self.checkpoint_minutes}")
         if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0 or self.bb_warmstart_finalists < 0:
             raise ValueError("warm-up episode and finalist counts must be >= 0")
         if self.family != "arrl":

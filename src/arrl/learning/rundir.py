@@ -8,16 +8,47 @@ Layout::
     RUN/optimiser.csv          one row per optimiser step (theta', fitness)
     RUN/tb/                    TensorBoard events of the same numbers
     RUN/best/                  best policy (agent.zip) and its theta' (theta.json)
-    RUN/checkpoints/ckpt-N/    everything needed to continue; RUN/checkpoints/latest names the newest
+    RUN/checkpoints/ckpt-N/    everything needed to continue, with manifest.json (size and SHA-256 of
+                               each file); RUN/checkpoints/latest names the newest
+    RUN/set-aside/             metric rows written after the checkpoint a resume continued from
+                               (moved here, never deleted)
+    RUN/.lock                  the PID and host of the one process writing the run
+
+``ARRL_FAILPOINT=NAME:N[:SIGNAL]`` (tests only) sends the process SIGKILL (or SIGNAL) the N-th
+time it passes the failpoint NAME: ``checkpoint-files``, ``checkpoint-commit``, ``checkpoint-latest``
+(:meth:`RunDir.commit_checkpoint`), ``bb-episode`` and ``rl-step`` (the trainer).
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
+import pickle
 import shutil
+import signal
+import socket
+import time
 from pathlib import Path
+
+MANIFEST = "manifest.json"
+_failpoint_hits: dict[str, int] = {}
+
+
+def failpoint(name: str) -> None:
+    """Kill this process here when ``ARRL_FAILPOINT`` names this point (crash tests)."""
+    spec = os.environ.get("ARRL_FAILPOINT")
+    if not spec or not spec.startswith(name + ":"):
+        return
+    parts = spec.split(":")
+    _failpoint_hits[name] = _failpoint_hits.get(name, 0) + 1
+    if _failpoint_hits[name] == int(parts[1]):
+        os.kill(os.getpid(), getattr(signal, parts[2]) if len(parts) > 2 else signal.SIGKILL)
+
+
+class RunError(Exception):
+    """A run folder that cannot be used as asked (locked, broken, contradicting); one line."""
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -49,8 +80,15 @@ class CsvLog:
         self._writer = csv.DictWriter(self._file, fieldnames=self.fields, extrasaction="ignore")
 
     def _count_rows(self) -> int:
-        with open(self.path, newline="") as f:
-            return max(sum(1 for _ in csv.reader(f)) - 1, 0)
+        try:
+            with open(self.path, newline="") as f:
+                table = csv.reader(f)
+                header = next(table, None)
+                if header is not None and header != self.fields:
+                    raise RunError(f"{self.path}: its header is not this trainer's ({len(header)} columns)")
+                return sum(1 for _ in table)
+        except (UnicodeDecodeError, csv.Error) as error:
+            raise RunError(f"{self.path} is not a readable CSV ({error})") from None
 
     def append(self, row: dict) -> None:
         self._writer.writerow(row)
@@ -69,6 +107,23 @@ class CsvLog:
         self.rows = len(kept) - 1
         self._file = open(self.path, "a", newline="")
         self._writer = csv.DictWriter(self._file, fieldnames=self.fields, extrasaction="ignore")
+
+    def set_aside(self, rows: int, folder: Path, stamp: str) -> int:
+        """Move the rows after the first ``rows`` into ``folder`` (a CSV of their own); the count moved."""
+        self._file.close()
+        with open(self.path, newline="") as f:
+            table = list(csv.reader(f))
+        extra = table[rows + 1:]
+        if extra:
+            folder.mkdir(parents=True, exist_ok=True)
+            aside = folder / f"{self.path.stem}-{stamp}.csv"
+            with open(aside, "w", newline="") as f:
+                csv.writer(f).writerows([table[0]] + extra)
+                f.flush()
+                os.fsync(f.fileno())
+        self._file = open(self.path, "a", newline="")
+        self.truncate(rows)
+        return len(extra)
 
     def sync(self) -> None:
         self._file.flush()
@@ -96,11 +151,26 @@ class RunDir:
         return self.root / "config.json"
 
     def latest_checkpoint(self) -> Path | None:
-        pointer = self.checkpoints / "latest"
-        if not pointer.exists():
-            return None
-        folder = self.checkpoints / pointer.read_text().strip()
-        return folder if folder.is_dir() else None
+        """The newest complete checkpoint (None: none)."""
+        for folder, problem in self.checkpoint_candidates():
+            if problem is None:
+                return folder
+        return None
+
+    def checkpoint_candidates(self) -> list[tuple[Path, str | None]]:
+        """Every checkpoint folder, newest step first, with what is wrong with it (None: complete).
+
+        A folder is complete once its manifest is in and it was renamed into place, so the newest
+        complete one is used whatever ``latest`` says (a run killed between the rename and the
+        pointer, or a pointer that was lost, loses nothing).
+        """
+        found = sorted(self.checkpoints.glob("ckpt-*"), reverse=True) if self.checkpoints.is_dir() else []
+        return [(folder, checkpoint_problem(folder)) for folder in found]
+
+    def remove_partial_checkpoints(self) -> None:
+        """Folders a killed checkpoint write left half filled (never a complete checkpoint, never metrics)."""
+        for tmp in self.checkpoints.glob(".tmp-ckpt-*"):
+            shutil.rmtree(tmp, ignore_errors=True)
 
     def new_checkpoint_folder(self, step: int) -> Path:
         """A temporary folder to fill; :meth:`commit_checkpoint` makes it the latest."""
@@ -114,12 +184,131 @@ class RunDir:
         final = self.checkpoints / f"ckpt-{step:012d}"
         if final.exists():
             shutil.rmtree(final)
-        for f in tmp.iterdir():  # make the contents durable before they become visible
+        files = {}
+        for f in sorted(tmp.iterdir()):  # make the contents durable before they become visible
             with open(f, "rb") as handle:
                 os.fsync(handle.fileno())
+            files[f.name] = {"size": f.stat().st_size, "sha256": sha256(f)}
+        failpoint("checkpoint-files")
+        atomic_write_json(tmp / MANIFEST, {"step": step, "files": files})  # written last: marks it complete
         os.replace(tmp, final)
+        failpoint("checkpoint-commit")
         atomic_write_bytes(self.checkpoints / "latest", final.name.encode())
+        failpoint("checkpoint-latest")
         older = sorted(p for p in self.checkpoints.glob("ckpt-*") if p != final)
         for old in older[: max(len(older) - (keep - 1), 0)]:
             shutil.rmtree(old, ignore_errors=True)
         return final
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def checkpoint_problem(folder: Path) -> str | None:
+    """What makes a checkpoint folder unusable (None: complete and unchanged since it was written)."""
+    manifest = folder / MANIFEST
+    if not manifest.is_file():  # written before checkpoints had manifests: complete by its atomic rename
+        return None if (folder / "trainer.pkl").is_file() else "incomplete (no manifest.json, no trainer.pkl)"
+    try:
+        files = json.loads(manifest.read_text())["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "manifest.json is unreadable"
+    for name, expected in files.items():
+        path = folder / name
+        if not path.is_file():
+            return f"{name} is missing"
+        if path.stat().st_size != expected["size"]:
+            return f"{name} is truncated ({path.stat().st_size} of {expected['size']} bytes)"
+        if sha256(path) != expected["sha256"]:
+            return f"{name} is corrupted (SHA-256 differs from the manifest)"
+    return None
+
+
+def load_pickle(path: Path):
+    """A pickle the run wrote; a damaged one is a :class:`RunError` naming the file."""
+    try:
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError, ValueError, TypeError) as error:
+        raise RunError(f"{path} cannot be read ({type(error).__name__}: {error})") from None
+
+
+def _process_start(pid: int) -> str | None:
+    """The kernel's start time of ``pid`` (tells a reused PID from the lock's owner); None if unknown."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunLock:
+    """``RUN/.lock``: one writer per run folder. A live owner refuses a second writer; the lock of
+    a dead process (same host, PID gone or reused) is taken over with a note."""
+
+    def __init__(self, root: str | Path):
+        self.path = Path(root) / ".lock"
+        self.held = False
+
+    def _mine(self) -> dict:
+        pid = os.getpid()
+        return {"pid": pid, "host": socket.gethostname(), "process_start": _process_start(pid),
+                "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+    def acquire(self) -> str | None:
+        """Take the lock; the note to show when a stale one was taken over. Raises :class:`RunError`."""
+        mine = json.dumps(self._mine()).encode()
+        try:
+            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            note = self._stale_note()
+            tmp = self.path.with_name(f".lock.{os.getpid()}.tmp")
+            tmp.write_bytes(mine)
+            os.replace(tmp, self.path)
+        else:
+            with os.fdopen(fd, "wb") as f:
+                f.write(mine)
+            note = None
+        self.held = True
+        return note
+
+    def _stale_note(self) -> str:
+        try:
+            owner = json.loads(self.path.read_text())
+            pid, host = int(owner["pid"]), str(owner["host"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return f"took over the unreadable lock {self.path}"
+        if host != socket.gethostname():
+            raise RunError(f"{self.path.parent} is being written by PID {pid} on host {host} (since "
+                           f"{owner.get('since', '?')}); if that run is dead, delete {self.path}")
+        if pid == os.getpid():
+            return None
+        reused = owner.get("process_start") and _process_start(pid) not in (None, owner.get("process_start"))
+        if _alive(pid) and not reused:
+            raise RunError(f"{self.path.parent} is being written by PID {pid} (since {owner.get('since', '?')}); "
+                           "wait for it to finish or stop it")
+        return f"took over the stale lock of PID {pid} (no longer running)"
+
+    def release(self) -> None:
+        if not self.held:
+            return
+        try:
+            if json.loads(self.path.read_text()).get("pid") == os.getpid():
+                self.path.unlink()
+        except (OSError, ValueError):
+            pass
+        self.held = False

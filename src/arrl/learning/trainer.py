@@ -14,14 +14,24 @@ uninterrupted one: checkpoints hold the agent, its replay buffer, every training
 controller and RNG state, also from subprocesses), the scheduler with its optimiser, the global
 RNG states and the metric row counts.
 
+Nothing is lost (docs/learning.md, "Runs that survive"): a checkpoint is written at the start, every
+``checkpoint_every`` steps or ``checkpoint_minutes`` minutes in every phase, and on SIGINT or SIGTERM
+before the process exits; a resume continues the newest complete checkpoint and moves the metric
+rows written after it into ``RUN/set-aside/``. One process writes a run folder (``RUN/.lock``).
+
 Agents and optimisers are names resolved by :mod:`~arrl.learning.agents` and
 :mod:`~arrl.learning.optimisers`; nothing below branches on which one it is.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import pickle
 import random
+import signal
+import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,11 +46,22 @@ from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
 from arrl.learning.optimisers import ThetaOptimiser
 from arrl.learning.progress import TrainProgress
-from arrl.learning.rundir import CsvLog, RunDir, atomic_write_json
+from arrl.learning.rundir import CsvLog, RunDir, RunError, RunLock, atomic_write_json, failpoint, load_pickle
 from arrl.learning.scheduler import ThetaScheduler
 from arrl.learning.vec_env import make_vec_env, restore_envs, snapshot_envs
 
+_now = time.monotonic  # the checkpoint clock (a test may wind it)
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes never reuse a training seed
+METRIC_LOGS = ("episodes", "evals", "optimiser")  # RUN/<name>.csv
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM stopped the run right after a checkpoint; ``exit_code`` is 128 + the signal."""
+
+    def __init__(self, signum: int, checkpoint: Path):
+        self.exit_code = 128 + signum
+        super().__init__(f"{signal.Signals(signum).name}: stopped after writing checkpoint {checkpoint.name}; "
+                         f"continue with: arrl train --resume --out {checkpoint.parent.parent}")
 
 
 def make_env(config: TrainConfig, profile: str | None = None):
@@ -70,6 +91,7 @@ class _Counters:
     best_step: int = -1
     next_eval: int = 0
     next_checkpoint: int = 0
+    last_checkpoint_step: int = 0  # env_steps at the last checkpoint (the warm start's interval counts from it)
     train_seconds: float = 0.0  # wall time spent training (not evaluating), for steps/s
     rows: dict = field(default_factory=dict)
 
@@ -77,9 +99,14 @@ class _Counters:
 class Trainer:
     """Runs one :class:`TrainConfig` into a run folder; ``resume=True`` continues its last checkpoint."""
 
-    def __init__(self, config: TrainConfig, out: str | Path, resume: bool = False, show_progress: bool = True):
+    def __init__(self, config: TrainConfig, out: str | Path, resume: bool = False, show_progress: bool = True,
+                 log=None):
         self.config = config
         self.run_dir = RunDir(out)
+        self.lock = RunLock(out)
+        self.log = log or (lambda line: print(f"arrl: note: {line}", file=sys.stderr, flush=True))
+        self._stop: int | None = None  # the signal that asked the run to stop
+        self._checkpoint_clock = _now()
         self.resume = resume
         self.show_progress = show_progress
         self.names = list(THETA_NAMES)
@@ -130,8 +157,15 @@ class Trainer:
         self.model = make_agent(c.agent, self.vec_env, c.rl, seed=c.seed, total_steps=c.steps)
 
     def _restore(self, folder: Path) -> None:
-        with open(folder / "trainer.pkl", "rb") as f:
-            saved = pickle.load(f)
+        saved = load_pickle(folder / "trainer.pkl")
+        try:
+            self._restore_from(folder, saved)
+        except RunError:
+            raise
+        except Exception as error:  # a damaged agent.zip, replay buffer or env snapshot
+            raise RunError(f"{folder} cannot be restored ({type(error).__name__}: {error})") from None
+
+    def _restore_from(self, folder: Path, saved: dict) -> None:
         self.counters = saved["counters"]
         self.scheduler = saved["scheduler"]
         self.warmstart_tells = saved["warmstart_tells"]
@@ -148,6 +182,7 @@ class Trainer:
             if self.counters.main_steps == 0:  # stopped before the first RL step: seed the first
                 self.vec_env.seed(c.seed)  # reset as the fresh agent did (SB3 seeds its env once)
             if (folder / "replay_buffer.pkl").exists():
+                load_pickle(folder / "replay_buffer.pkl")  # a damaged buffer fails here with its name
                 self.model.load_replay_buffer(folder / "replay_buffer.pkl")
             self.model.action_space.np_random.bit_generator.state = saved["action_space_rng"]
         np.random.set_state(saved["numpy_rng"])
@@ -178,10 +213,35 @@ class Trainer:
                 self.model.save_replay_buffer(tmp / "replay_buffer.pkl")
             saved["action_space_rng"] = self.model.action_space.np_random.bit_generator.state
             saved["envs"] = snapshot_envs(self.vec_env)
+        c.last_checkpoint_step = c.env_steps
         with open(tmp / "trainer.pkl", "wb") as f:
             pickle.dump(saved, f)
         self.tb.flush()
+        self._checkpoint_clock = _now()
         return self.run_dir.commit_checkpoint(tmp, c.env_steps)
+
+    def _minutes_due(self) -> bool:
+        minutes = self.config.checkpoint_minutes
+        return bool(minutes) and _now() - self._checkpoint_clock >= 60.0 * minutes
+
+    def check_stop(self) -> None:
+        """After SIGINT or SIGTERM: checkpoint, then stop (:class:`TrainingInterrupted`)."""
+        if self._stop is not None:
+            raise TrainingInterrupted(self._stop, self.checkpoint())
+
+    def _handle_signals(self) -> dict:
+        """SIGINT / SIGTERM ask for a checkpoint and a stop at the next consistent point; a second
+        one stops at once (the last checkpoint stands)."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def ask_to_stop(signum, _frame):
+            if self._stop is not None:
+                raise KeyboardInterrupt
+            self._stop = signum
+            self.log(f"{signal.Signals(signum).name}: writing a checkpoint, then stopping (again: stop now)")
+
+        return {sig: signal.signal(sig, ask_to_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     # --- metrics ----------------------------------------------------------------------
     def _theta_cols(self, theta) -> dict:
@@ -268,7 +328,7 @@ class Trainer:
             self.evaluate()
             while counters.next_eval <= counters.main_steps:
                 counters.next_eval += c.eval_every
-        if counters.main_steps >= counters.next_checkpoint:
+        if counters.main_steps >= counters.next_checkpoint or self._minutes_due():
             while counters.next_checkpoint <= counters.main_steps:
                 counters.next_checkpoint += c.checkpoint_every
             self.checkpoint()
@@ -289,21 +349,20 @@ class Trainer:
             self.episode_finished({"return": episode["return"], "length": episode["steps"],
                                    "terminated": episode["fell"], "distance": episode["distance"],
                                    "theta": ran.tolist()}, phase)
+            failpoint("bb-episode")
             self.progress.advance(self.counters.env_steps)
             if phase != "warmstart":
                 self.due_events()
+            elif (self.counters.env_steps - self.counters.last_checkpoint_step >= self.config.checkpoint_every
+                  or self._minutes_due()) and not until():
+                self.checkpoint()  # a killed warm start loses little
+            self.check_stop()
 
     def _warmstart(self) -> None:
         c = self.config
         if self.counters.warmstart_done:
             return
-        target = c.bb_warmstart_episodes
-        while self.scheduler.episodes < target:
-            # checkpoint every checkpoint_every warm-start steps too: a killed warm start loses little
-            chunk_end = min(target, self.scheduler.episodes + max(1, c.checkpoint_every // c.episode_steps))
-            self._zero_action_episodes("warmstart", until=lambda: self.scheduler.episodes >= chunk_end)
-            if self.scheduler.episodes < target:
-                self.checkpoint()
+        self._zero_action_episodes("warmstart", until=lambda: self.scheduler.episodes >= c.bb_warmstart_episodes)
         self.counters.warmstart_done = True
         self.scheduler.episodes_per_update = c.episodes_per_update  # ARRL proper from here on
         # the agent starts from the best theta' found; its random-action warm-up must not spend
@@ -347,26 +406,110 @@ class Trainer:
 
     # --- entry point --------------------------------------------------------------------
     def run(self) -> dict:
-        c = self.config
+        root = self.run_dir.root
+        if root.exists() and not root.is_dir():
+            raise RunError(f"--out {str(root)!r} is a file, not a run folder")
         self.run_dir.create()
-        folder = self.run_dir.latest_checkpoint() if self.resume else None
-        if not self.resume and (self.run_dir.config_path.exists() or any(self.run_dir.checkpoints.iterdir())):
-            raise FileExistsError(f"{self.run_dir.root} already holds a run; use --resume or another --out")
+        note = self.lock.acquire()
+        if note:
+            self.log(note)
+        self.run_dir.remove_partial_checkpoints()
+        previous_handlers = {}
+        try:
+            previous_handlers = self._handle_signals()
+            self._start()
+            return self._run()
+        finally:
+            for sig, handler in previous_handlers.items():
+                signal.signal(sig, handler)
+            self.lock.release()
+
+    def _metric_rows(self) -> int:
+        total = 0
+        for name in METRIC_LOGS:
+            path = self.run_dir.root / f"{name}.csv"
+            if path.exists():
+                with open(path, "rb") as f:
+                    total += max(sum(1 for _ in f) - 1, 0)
+        return total
+
+    def _restore_newest(self) -> Path | None:
+        """Restore the newest checkpoint that is complete and loads; None when there is none and no
+        metric row would be lost by starting afresh. Raises :class:`RunError` otherwise."""
+        skipped = []
+        for folder, problem in self.run_dir.checkpoint_candidates():
+            if problem is None:
+                try:
+                    self._restore(folder)
+                except RunError as error:
+                    problem = str(error)
+                    if self.vec_env is not None:
+                        self.vec_env.close()
+                    self.model = self.vec_env = None
+                else:
+                    if skipped:
+                        self.log(f"resumed from {folder.name}, skipped " + "; ".join(skipped))
+                    return folder
+            skipped.append(f"{folder.name}: {problem}")
+        rows = self._metric_rows()
+        if rows == 0:
+            self.log(f"no checkpoint in {self.run_dir.checkpoints} and no metric rows: starting afresh")
+            return None
+        found = "; ".join(skipped) if skipped else "no checkpoint"
+        raise RunError(f"--resume: no usable checkpoint in {self.run_dir.checkpoints} ({found}); its {rows} metric "
+                       f"rows are kept as they are; move the folder away or train into another --out")
+
+    def _check_config(self) -> None:
+        """A resume continues the same run: only a longer ``steps`` may differ (recorded in ``history``)."""
+        saved = json.loads(self.run_dir.config_path.read_text())
+        now = self.config.to_dict()
+        differ = sorted(k for k in saved if k in now and k not in ("steps", "history") and
+                        json.dumps(saved.get(k), sort_keys=True) != json.dumps(now.get(k), sort_keys=True))
+        if differ:
+            raise RunError(f"--resume: the config differs from the run's in {', '.join(differ)}")
+        if now["steps"] < saved["steps"]:
+            raise RunError(f"--resume: --steps {now['steps']} is below the run's {saved['steps']}; a resume may only "
+                           "extend it")
+        if now["steps"] > saved["steps"]:
+            self.config.history = list(saved.get("history", [])) + [{
+                "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "steps": [saved["steps"], now["steps"]]}]
+            atomic_write_json(self.run_dir.config_path, self.config.to_dict())
+            self.log(f"steps extended from {saved['steps']} to {now['steps']} (config.json history)")
+
+    def _start(self) -> None:
+        """Fresh start (checkpoint at step 0) or restore of the newest usable checkpoint."""
+        root, c = self.run_dir.root, self.config
+        folder = None
+        if self.resume:
+            if not self.run_dir.config_path.exists():
+                raise RunError(f"--resume: {root} holds no run (no config.json)")
+            self._check_config()
+            folder = self._restore_newest()
+        elif self.run_dir.config_path.exists() or any(self.run_dir.checkpoints.iterdir()):
+            raise RunError(f"{root} already holds a run; use --resume or another --out")
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
         if folder is None:
             self.resume = False
-            for stale in ("episodes.csv", "evals.csv", "optimiser.csv"):
-                (self.run_dir.root / stale).unlink(missing_ok=True)
+            for name in METRIC_LOGS:  # rows of no checkpoint (a run killed before its first one): kept aside
+                stale = root / f"{name}.csv"
+                if stale.exists():
+                    (root / "set-aside").mkdir(exist_ok=True)
+                    stale.rename(root / "set-aside" / f"{name}-{stamp}.csv")
             atomic_write_json(self.run_dir.config_path, c.to_dict())
             self._fresh()
             if self.counters.warmstart_done and c.family != "bb":
                 self._make_model()
             self._open_logs()
-        else:
-            self._restore(folder)
-            self._open_logs()
-            self.episodes_log.truncate(self.counters.rows["episodes"])
-            self.evals_log.truncate(self.counters.rows["evals"])
-            self.optimiser_log.truncate(self.counters.rows["optimiser"])
+            self.checkpoint()  # from now on a resume always has a checkpoint to continue
+            return
+        self._open_logs()
+        moved = sum(log.set_aside(self.counters.rows[name], root / "set-aside", stamp)
+                    for name, log in zip(METRIC_LOGS, (self.episodes_log, self.evals_log, self.optimiser_log)))
+        if moved:
+            self.log(f"resumed from {folder.name}: {moved} metric rows written after it moved to {root / 'set-aside'}")
+
+    def _run(self) -> dict:
+        c = self.config
         self.progress = TrainProgress(total=c.steps + c.bb_warmstart_episodes * c.episode_steps, family=c.family,
                                       names=self.names, enabled=self.show_progress)
         try:
@@ -447,6 +590,7 @@ class TrainCallback(BaseCallback):
         self._lap()
         freeze_actor(self.model, trainer.counters.main_steps < trainer.config.rl.actor_burnin_steps)
         trainer.due_events()
+        trainer.check_stop()
         self._clock = time.perf_counter()
 
     def _on_step(self) -> bool:
@@ -462,6 +606,7 @@ class TrainCallback(BaseCallback):
                 changed |= trainer.episode_finished(end, "rl")
         if changed:
             self.training_env.env_method("set_theta", trainer.scheduler.theta)
+        failpoint("rl-step")
         if counters.env_steps // self.refresh_every != (counters.env_steps - n) // self.refresh_every:
             trainer.progress.advance(counters.env_steps)
         return True

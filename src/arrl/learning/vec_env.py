@@ -6,7 +6,9 @@ subprocess (SubprocVecEnv), so that on a 2-core machine physics and learning ove
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
+import os
 import pickle
 
 import gymnasium as gym
@@ -59,15 +61,38 @@ class EpisodeMonitor(gym.Wrapper):
         self.__dict__.update(pickle.loads(blob).__dict__)
 
 
+def _die_with_parent() -> None:
+    """In an env worker: be killed when the trainer dies. Forked workers hold each other's pipe
+    ends, so a SIGKILLed trainer would otherwise leave them waiting for commands forever."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the trainer died before prctl took hold
+        os._exit(1)
+
+
+def _worker_env(env_fn):
+    _die_with_parent()
+    return EpisodeMonitor(env_fn())
+
+
 def make_vec_env(env_fn, n_envs: int):
     """A VecEnv of ``n_envs`` monitored envs built by ``env_fn()`` (subprocesses when n_envs > 1)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    fns = [lambda: EpisodeMonitor(env_fn()) for _ in range(n_envs)]
     if n_envs == 1:
-        return DummyVecEnv(fns)
+        return DummyVecEnv([lambda: EpisodeMonitor(env_fn())])
+    fns = [functools.partial(_worker_env, env_fn) for _ in range(n_envs)]
     # fork: the workers need nothing from the parent but the env factory, and unlike forkserver
     # or spawn it does not re-import the user's main module (scripts without a __main__ guard)
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None

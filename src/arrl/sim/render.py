@@ -7,27 +7,77 @@ fallback (``MUJOCO_GL=osmesa``, Debian ``libosmesa6``).
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from arrl import GL_BACKENDS
+from arrl.limits import IMAGE_SIZE
+
 DEFAULT_SIZE = (640, 480)
 
 
+class RenderError(RuntimeError):
+    """No image can be made here as asked (GL backend unknown or unavailable, size too large)."""
+
+
+def working_backends() -> list[str]:
+    """The GL backends that render on this machine, each tried in a fresh process (mujoco binds one per process)."""
+    import subprocess
+    import sys
+
+    probe = ("import mujoco; r = mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 8, 8); "
+             "r.render(); r.close()")
+    working = []
+    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}  # mujoco sets it for its backend
+    for backend in GL_BACKENDS:
+        try:
+            done = subprocess.run([sys.executable, "-c", probe], env={**env, "MUJOCO_GL": backend},
+                                  capture_output=True, timeout=60)
+        except (OSError, subprocess.TimeoutExpired):
+            continue
+        if done.returncode == 0:
+            working.append(backend)
+    return working
+
+
+def _unavailable(error: Exception) -> RenderError:
+    backend = os.environ.get("MUJOCO_GL", "")
+    others = [b for b in working_backends() if b != backend]
+    advice = (f"MUJOCO_GL={others[0]} works here" if others else
+              "no GL backend works here: install EGL (libegl1) or OSMesa (libosmesa6)")
+    return RenderError(f"cannot render with MUJOCO_GL={backend} ({type(error).__name__}: {error}); {advice}")
+
+
 class Renderer:
-    """Renders the model of a :class:`~arrl.sim.simulator.Simulator` from a tracking camera."""
+    """Renders the model of a :class:`~arrl.sim.simulator.Simulator` from a tracking camera.
+
+    The offscreen framebuffer is grown to the image size; sizes are bounded by
+    :data:`arrl.limits.IMAGE_SIZE`.
+    """
 
     def __init__(self, model: mujoco.MjModel, width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1]):
+        import arrl
+
+        if arrl.UNKNOWN_GL is not None:
+            raise RenderError(f"MUJOCO_GL={arrl.UNKNOWN_GL!r} is not a GL backend; use one of {', '.join(GL_BACKENDS)}")
+        if os.environ.get("MUJOCO_GL", "").lower() in arrl._GL_OFF:
+            raise RenderError(f"rendering is off (MUJOCO_GL={os.environ['MUJOCO_GL']}); use one of {', '.join(GL_BACKENDS)}")
         try:
-            self._renderer = mujoco.Renderer(model, height=height, width=width)
-        except Exception as error:  # EGL missing: try the software renderer once
-            if os.environ.get("MUJOCO_GL") == "osmesa":
-                raise
-            raise RuntimeError(
-                f"headless rendering failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')} ({error}); "
-                "retry with MUJOCO_GL=osmesa (Debian package libosmesa6)"
-            ) from error
+            IMAGE_SIZE.check("width", width)
+            IMAGE_SIZE.check("height", height)
+        except ValueError as error:
+            raise RenderError(f"image {error}") from None
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        try:
+            with warnings.catch_warnings():  # GLFW warns on stderr before it fails: the error says it all
+                warnings.simplefilter("ignore")
+                self._renderer = mujoco.Renderer(model, height=height, width=width)
+        except Exception as error:  # the backend's library is missing, or its framebuffer is too small
+            raise _unavailable(error) from None
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
         self._camera.trackbodyid = model.body("trunk").id

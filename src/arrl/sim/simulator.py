@@ -26,6 +26,10 @@ _BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarni
 assert _BAD_WARNINGS.stop - _BAD_WARNINGS.start == 3
 
 
+class SimulationUnstable(RuntimeError):
+    """The physics went non-finite: a failure to report, never figures of a reset simulation."""
+
+
 @dataclass
 class RobotState:
     """What the controllers read, at one instant. World frame unless named otherwise."""
@@ -193,6 +197,11 @@ class Simulator:
     def diverged(self) -> bool:
         """True once physics went non-finite since the last reset (MuJoCo resets silently)."""
         return self._warning_count() > self._warnings_seen
+
+    def check_stable(self) -> None:
+        """Raise :class:`SimulationUnstable` once the physics diverged (MuJoCo resets it silently)."""
+        if self.diverged():
+            raise SimulationUnstable("the simulation went unstable (MuJoCo found a non-finite state and reset it)")
 
     def floor_contacts(self) -> np.ndarray:
         """Bool per geom: touching the floor now."""

@@ -1,0 +1,50 @@
+"""What a command may ask of the robot: the one table of bounds that the CLI states in ``--help``
+and refuses beyond (exit code 2), and that the experiment configs check for library callers.
+
+Speeds, rates and pushes are what the convex-MPC trot was measured to follow or survive
+(docs/limits.md); durations bound a run's wall time; image sizes stay inside the GL framebuffer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Limit:
+    """A closed interval [low, high] in ``unit``; ``integer``: whole numbers only."""
+
+    low: float
+    high: float
+    unit: str = ""
+    integer: bool = False
+
+    def check(self, name: str, value) -> None:
+        """Raise ``ValueError`` naming ``name`` unless ``value`` lies in the interval."""
+        import math
+
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                or not self.low <= value <= self.high or (self.integer and value != int(value)):
+            raise ValueError(f"{name} must be in {self}, got {value!r}")
+
+    def __str__(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        low, high = (f"{int(self.low)}", f"{int(self.high)}") if self.integer else (f"{self.low:g}", f"{self.high:g}")
+        return f"[{low}, {high}]{unit}"
+
+
+TROT_VX = Limit(-1.0, 2.0, "m/s")  # forward command of the convex-MPC trot
+TROT_VY = Limit(-0.8, 0.8, "m/s")  # lateral command
+TROT_YAW_RATE = Limit(-2.5, 2.5, "rad/s")  # turning command
+PUSH = Limit(0.0, 10.0, "N s")  # lateral impulse on the torso (20 N s topples the trot)
+SIM_SECONDS = Limit(0.01, 600.0, "s")  # simulated time of one command (stand, trot, hold, walk)
+PERTURBATION = Limit(0.0, 0.3, "rad")  # uniform +- on every initial joint angle
+IMAGE_SIZE = Limit(16, 4096, "px", integer=True)  # width or height of a rendered image
+SEED = Limit(0, 2**32 - 1, integer=True)  # numpy's seed range
+EPISODES = Limit(1, 10_000, integer=True)  # episodes of an evaluation or rollout
+ACTION_NOISE = Limit(0.0, 1.0)  # std of a Gaussian RL action (actions lie in [-1, 1])
+SEARCH_BUDGET = Limit(1, 1_000_000, integer=True)  # candidates of a black-box search
+SEARCH_SIGMA = Limit(1e-4, 1.0)  # first step in the unit cube of theta'
+FALL_PENALTY = Limit(0.0, 1e6)  # fitness penalty of a fall
+TRAIN_STEPS = Limit(1, 1_000_000_000, integer=True)  # env steps of a training run
+TRAIN_ENVS = Limit(1, 64, integer=True)  # training envs (one subprocess each)
