@@ -178,8 +178,10 @@ def resolve_config(preset: str = "quick", file: str | Path | None = None, **over
     if file is not None:
         try:
             from_file = json.loads(Path(file).read_text())
-        except (OSError, json.JSONDecodeError) as error:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
             raise ValueError(f"cannot read config {file}: {error}") from None
+        if not isinstance(from_file, dict):
+            raise ValueError(f"config {file} must hold a JSON object of TrainConfig fields")
         unknown = set(from_file) - fields
         if unknown:
             raise ValueError(f"unknown config fields in {file}: {', '.join(sorted(unknown))}")

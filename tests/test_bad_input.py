@@ -1,0 +1,226 @@
+"""Bad and adversarial input to every command: exit code 2, one line on stderr, no traceback.
+
+Each case is a whole command line a user could type; the run-folder cases use a real (tiny) run.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from arrl.cli.main import main
+from arrl.learning.config import TrainConfig
+from arrl.learning.trainer import Trainer
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> dict:
+    root = tmp_path_factory.mktemp("inputs")
+    run = root / "run"  # a finished pure black-box run
+    Trainer(TrainConfig(agent="none", optimiser="cmaes", steps=120, eval_every=60, checkpoint_every=60,
+                        eval_episodes=1, video_seconds=0, env_kwargs={"max_steps": 60}),
+            run, show_progress=False, log=lambda _: None).run()
+    broken_config = root / "broken-config"
+    broken_config.mkdir()
+    (broken_config / "config.json").write_text("{not json")
+    foreign_config = root / "foreign-config"
+    foreign_config.mkdir()
+    (foreign_config / "config.json").write_text(json.dumps({"agent": "none", "learning_rate_of_doom": 3}))
+    broken_best = root / "broken-best"
+    (broken_best / "best").mkdir(parents=True)
+    (broken_best / "config.json").write_text((run / "config.json").read_text())
+    (broken_best / "best" / "theta.json").write_bytes(b"\x89PNG\r\n\x1a\n")
+    garbage_csv = root / "garbage-csv"
+    garbage_csv.mkdir()
+    for name in ("config.json", "best"):
+        os.system(f"cp -r '{run / name}' '{garbage_csv}/'")
+    (garbage_csv / "episodes.csv").write_bytes(b"\xff\xfe\x00garbage\n\x00\x01")
+    (root / "garbage.json").write_bytes(b"\xff\xfe\x00\x01")
+    (root / "list.json").write_text("[1, 2, 3]")
+    (root / "a-file").write_text("I am a file")
+    (root / "empty-dir").mkdir()
+    return {"root": root, "run": run, "broken_config": broken_config, "foreign_config": foreign_config,
+            "broken_best": broken_best, "garbage_csv": garbage_csv, "garbage": root / "garbage.json", "list": root / "list.json",
+            "file": root / "a-file", "empty": root / "empty-dir", "missing": root / "missing.json",
+            "nodir": root / "no-such-dir" / "out.png"}
+
+
+CASES = [
+    # unknown commands and options
+    ("fly",),
+    ("model", "--bogus"),
+    # render
+    ("render", "--pose", "moon", "--out", "{root}/x.png"),
+    ("render", "--out", "{root}/x.png", "--width", "0"),
+    ("render", "--out", "{root}/x.png", "--width", "100000", "--height", "100000"),
+    ("render", "--out", "{root}/x.png", "--height", "-5"),
+    ("render", "--out", "{nodir}"),
+    ("render", "--out", "{root}/x.jpg"),
+    # stand
+    ("stand", "--seconds", "1e9"),
+    ("stand", "--seconds", "0"),
+    ("stand", "--seconds", "nan"),
+    ("stand", "--seed", "-1"),
+    ("stand", "--seed", "abc"),
+    ("stand", "--perturbation", "5"),
+    ("stand", "--mode", "moon"),
+    # trot
+    ("trot", "--vx", "50"),
+    ("trot", "--vy", "-3"),
+    ("trot", "--yaw-rate", "10"),
+    ("trot", "--push", "1e6"),
+    ("trot", "--push", "-1"),
+    ("trot", "--seconds", "1e9"),
+    ("trot", "--seconds", "inf"),
+    ("trot", "--video", "{root}/no-such-dir/x.mp4"),
+    ("trot", "--video", "{root}/x.avi"),
+    # transition
+    ("transition", "--to", "moon"),
+    ("transition", "--hold", "-1"),
+    ("transition", "--hold", "1e9"),
+    ("transition", "--perturbation", "-0.1"),
+    ("transition", "--seed", "1.5"),
+    # gaits, rollout, gait search
+    ("gaits", "--out", "{root}/x.txt"),
+    ("gaits",),
+    ("rollout", "--gait", "moon"),
+    ("rollout", "--episodes", "0"),
+    ("rollout", "--episodes", "1e9"),
+    ("rollout", "--action-noise", "-1"),
+    ("rollout", "--params", "{missing}"),
+    ("rollout", "--params", "{garbage}"),
+    ("rollout", "--params", "{list}"),
+    ("rollout", "--profile", "mars"),
+    ("rollout", "--params", "{missing}", "--random"),
+    ("gait-search", "--gait", "none", "--out", "{root}/t.json"),
+    ("gait-search", "--gait", "sine", "--budget", "0", "--out", "{root}/t.json"),
+    ("gait-search", "--gait", "sine", "--sigma", "0", "--out", "{root}/t.json"),
+    ("gait-search", "--gait", "sine", "--out", "{root}/t.txt"),
+    ("gait-search", "--gait", "sine", "--from", "{missing}", "--out", "{root}/t.json"),
+    # train
+    ("train", "--agent", "dqn", "--out", "{root}/t1"),
+    ("train", "--optimiser", "adam", "--out", "{root}/t2"),
+    ("train", "--gait", "moon"),
+    ("train", "--steps", "0"),
+    ("train", "--steps", "-5"),
+    ("train", "--n-envs", "1000"),
+    ("train", "--profile", "mars", "--out", "{root}/t3"),
+    ("train", "--profile", "randomised:abc", "--out", "{root}/t3"),
+    ("train", "--config", "{missing}"),
+    ("train", "--config", "{garbage}", "--out", "{root}/t4"),
+    ("train", "--config", "{list}", "--out", "{root}/t4"),
+    ("train", "--out", "{file}"),
+    ("train", "--resume"),
+    ("train", "--resume", "--out", "{empty}"),
+    ("train", "--resume", "--out", "{run}", "--agent", "sac"),
+    ("train", "--resume", "--out", "{run}", "--steps", "60"),
+    ("train", "--resume", "--out", "{broken_config}"),
+    ("train", "--resume", "--out", "{foreign_config}"),
+    ("train", "--out", "{run}"),  # a run is there already
+    # evaluate
+    ("evaluate", "--run", "{empty}"),
+    ("evaluate", "--run", "{run}", "--profile", "mars"),
+    ("evaluate", "--run", "{run}", "--episodes", "0"),
+    ("evaluate", "--run", "{broken_config}"),
+    ("evaluate", "--run", "{foreign_config}"),
+    ("evaluate", "--run", "{broken_best}"),
+    ("evaluate", "--run", "{garbage_csv}"),
+    # demo
+    ("demo", "--walk-seconds", "0"),
+    ("demo", "--walk-seconds", "1e9"),
+    ("demo", "--policy", "{empty}"),
+    ("demo", "--params", "{missing}"),
+    ("demo", "--params", "{garbage}"),
+    ("demo", "--video", "{root}/x.avi"),
+    ("demo", "--policy", "{run}", "--params", "{missing}"),
+    ("demo", "--seed", "-3"),
+]
+
+
+@pytest.mark.parametrize("argv", CASES, ids=[" ".join(c)[:60] for c in CASES])
+def test_bad_input_gives_one_line_and_exit_2(files, capsys, argv):
+    argv = [a.format(**files) for a in argv]
+    code = main(argv)
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2, (argv, code, err)
+    assert len(lines) == 1 and lines[0].startswith("arrl: error:"), (argv, err)
+    assert "Traceback" not in err
+
+
+def test_enough_cases():
+    assert len(CASES) >= 40
+    assert {c[0] for c in CASES} >= {"model", "render", "stand", "trot", "transition", "gaits", "rollout",
+                                     "gait-search", "train", "evaluate", "demo"}
+
+
+def test_options_name_themselves(files, capsys):
+    for argv, option in ((["stand", "--seed", "-1"], "--seed"), (["transition", "--hold", "-1"], "--hold"),
+                         (["trot", "--vx", "50"], "--vx"), (["render", "--out", "x.png", "--width", "0"], "--width")):
+        assert main(argv) == 2
+        assert option in capsys.readouterr().err
+
+
+def test_limits_are_stated_in_help(capsys):
+    for command, option, limit in (("trot", "--vx", "[-1, 2] m/s"), ("trot", "--push", "[0, 10] N s"),
+                                   ("stand", "--seconds", "[0.01, 600] s"), ("render", "--width", "[16, 4096] px")):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert option in text and limit in text, (command, option)
+
+
+@pytest.mark.parametrize("backend", ["nonsense", ""])
+def test_unknown_gl_backend_gives_one_line(tmp_path, backend):
+    env = {**os.environ, "MUJOCO_GL": backend or "off"}
+    done = subprocess.run([sys.executable, "-m", "arrl.cli.main", "render", "--out", str(tmp_path / "x.png")],
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "MUJOCO_GL" in done.stderr
+    # everything that does not render still works under the same setting
+    done = subprocess.run([sys.executable, "-m", "arrl.cli.main", "model", "--json"], env=env, capture_output=True,
+                          timeout=120)
+    assert done.returncode == 0
+
+
+def test_an_unavailable_gl_backend_names_one_that_works(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "arrl.cli.main", "render", "--out", str(tmp_path / "x.png")],
+                          env={**os.environ, "MUJOCO_GL": "glfw", "DISPLAY": ""}, capture_output=True, text=True,
+                          timeout=300)
+    if done.returncode == 0:
+        pytest.skip("GLFW renders on this machine")
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and "MUJOCO_GL=glfw" in lines[0], done.stderr
+    assert "works here" in lines[0] or "no GL backend works here" in lines[0]
+
+
+def test_unstable_physics_is_a_failure_not_figures(monkeypatch, capsys):
+    import arrl.experiments.trot as trot
+
+    start = trot._start
+
+    def blown_up(sim, config):  # within every limit, yet the state is absurd: the physics diverges
+        start(sim, config)
+        sim.data.qvel[:] = 1e12
+
+    monkeypatch.setattr(trot, "_start", blown_up)
+    code = main(["trot", "--seconds", "1", "--json"])
+    captured = capsys.readouterr()
+    assert code == 1 and captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "unstable" in lines[0]
+
+
+def test_ctrl_c_on_a_long_command_exits_130_with_one_line():
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "stand", "--seconds", "600"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip() == "arrl: interrupted" and out == ""
