@@ -9,4 +9,6 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 # torch first and pinned: an unpinned torch pulls a multi-GB CUDA build (a CPU wheel is on disk here)
 .venv/bin/python -m pip install --quiet torch==2.13.0
-.venv/bin/python -m pip install --quiet -e ".[dev]"
+# ray: the sweep's Ray backend is tested against a local instance (tests/test_sweep.py);
+# lcm: the LCM bridge is tested over LCM's in-process memq:// bus (tests/test_lcm_bridge.py)
+.venv/bin/python -m pip install --quiet -e ".[dev,ray,lcm]"

@@ -219,7 +219,8 @@ def test_ctrl_c_on_a_long_command_exits_130_with_one_line():
     import time
 
     proc = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "stand", "--seconds", "600"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # even under nohup
     time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)

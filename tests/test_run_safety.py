@@ -71,7 +71,8 @@ def kill_chain(tmp_path: Path, config_file: Path, points: list[tuple], expect_rc
         if point is not None and point[0] == "failpoint":
             env["ARRL_FAILPOINT"] = point[1]
         proc = subprocess.Popen(train_cmd(out, config_file, *resume), env=env, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True)
+                                stderr=subprocess.PIPE, text=True,  # Ctrl-C as a terminal would, even under nohup
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         if point is not None and point[0] == "after":
             try:
                 proc.wait(timeout=point[1])

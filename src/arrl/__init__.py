@@ -11,3 +11,5 @@ if "MUJOCO_GL" not in os.environ:
 elif os.environ["MUJOCO_GL"].lower().strip() not in GL_BACKENDS + _GL_OFF:
     UNKNOWN_GL = os.environ["MUJOCO_GL"]
     os.environ["MUJOCO_GL"] = "disable"  # mujoco would not even import; everything but rendering works
+
+from arrl import envs as _envs  # noqa: E402  registers arrl/BipedalWalk-v0 with gymnasium

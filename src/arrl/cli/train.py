@@ -47,6 +47,8 @@ def register(subparsers) -> None:
     p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5, help=with_limit("episodes", limits.EPISODES))
     p.add_argument("--seed", type=bounded(limits.SEED), default=12345,
                    help=with_limit("seed of the first fresh episode", limits.SEED))
+    p.add_argument("--progressive", action="store_true",
+                   help="deploy progressively (paper eqs. 8-9): ramp A, then the residual, with the graceful stop")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
@@ -122,7 +124,7 @@ def cmd_evaluate(args) -> int:
 
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
-    report = evaluate_run(args.run, args.profile, args.episodes, args.seed)
+    report = evaluate_run(args.run, args.profile, args.episodes, args.seed, progressive=args.progressive)
     if args.json:
         emit(report, True)
         return 0

@@ -41,6 +41,7 @@ from arrl.controllers.base_controller import (
     theta_bounds,
 )
 from arrl.controllers.gaits import check_gait
+from arrl.envs import EPISODE_STEPS
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
 from arrl.robot.poses import biped_stance
@@ -77,7 +78,7 @@ class BipedalWalkConfig:
     alive_bonus: float = 0.5  # per step
     pitch_limit: float = 0.65  # rad, |pitch - pitch_ref| beyond it ends the episode
     min_height: float = 0.2  # m, torso height below it ends the episode
-    max_steps: int = 1000  # truncation: 20 s at 50 Hz
+    max_steps: int = EPISODE_STEPS  # truncation: 20 s at 50 Hz
     policy_dt: float = 0.02  # s per env step (50 Hz; 10 ticks of 2 ms)
     reset_mode: str = "stance"  # "stance": spawn in the bipedal stance; "transition": stand up from four legs
     settle_ticks: tuple[int, int] = (1, 10)  # random settle after the spawn, ticks (inclusive bounds)
@@ -268,16 +269,10 @@ class BipedalWalkEnv(gym.Env):
 
         x = float(state.base_pos[0])
         distance = x - self._x_start
-        terms = {
-            "height": c.height_weight * state.height,
-            "front_action": -c.front_action_weight * float(np.abs(a[:4]).max()),
-            "distance": c.distance_weight * distance,
-            "cost_l": -c.limit_cost * self.controller.limit_hit,
-            "alive": c.alive_bonus,
-        }
+        terms = self.reward_terms(state, a, self.controller.limit_hit)
         reward = float(sum(terms.values()))
         pitch_error = state.pitch - self._true_pitch_ref
-        terminated = bool(abs(pitch_error) > c.pitch_limit or state.height < c.min_height or not state.finite)
+        terminated = self.has_fallen(state)
         truncated = self._steps >= c.max_steps and not terminated
         info = {
             "reward_terms": terms,
@@ -289,8 +284,33 @@ class BipedalWalkEnv(gym.Env):
             "fallen": state.fallen,
             "finite": state.finite,
             "steps": self._steps,
+            **{f"reward_{name}": value for name, value in terms.items()},  # flat, gymnasium v5 style
         }
         return self._observation(), reward, terminated, truncated, info
+
+    def reward_terms(self, state, action, limit_hit: bool) -> dict:
+        """The named terms of the reward (paper eq. 3) of a step that ended in the true ``state``:
+        ``action`` is the clipped RL action of the step (8,), ``limit_hit`` whether a target reached
+        its range. The deployment runtime scores its simulated episodes with it as well."""
+        c = self.config
+        return {
+            "height": c.height_weight * state.height,
+            "front_action": -c.front_action_weight * float(np.abs(action[:4]).max()),
+            "distance": c.distance_weight * (float(state.base_pos[0]) - self._x_start),
+            "cost_l": -c.limit_cost * limit_hit,
+            "alive": c.alive_bonus,
+        }
+
+    def has_fallen(self, state) -> bool:
+        """The episode's end (a fall): |pitch - pitch_ref| past the limit, the torso too low, or physics diverged."""
+        c = self.config
+        pitch_error = state.pitch - self._true_pitch_ref
+        return bool(abs(pitch_error) > c.pitch_limit or state.height < c.min_height or not state.finite)
+
+    @property
+    def sensor_state(self):
+        """What the sensors reported at the last reset or step: the controller's and the policy's input."""
+        return self._state
 
     def graceful_stop(self, seconds: float = 2.0, on_step=None) -> np.ndarray:
         """Graceful stop (paper section III-E): bring walking to rest before the robot goes back onto four legs.

@@ -37,8 +37,17 @@ def _difference(a: dict, b: dict) -> dict:
             "falls": a["falls"] - b["falls"]}
 
 
-def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5, seed: int = DEFAULT_SEED) -> dict:
-    """The four rows above on ``episodes`` episodes of ``profile`` (None: the run's evaluation profile)."""
+def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5, seed: int = DEFAULT_SEED,
+                 progressive: bool = False) -> dict:
+    """The four rows above on ``episodes`` episodes of ``profile`` (None: the run's evaluation profile).
+
+    ``progressive``: every row deployed by the runtime's progressive strategy (paper eqs. 8-9,
+    :func:`arrl.experiments.deployment.evaluate_progressive`), without the exploring row.
+    """
+    if progressive:
+        from arrl.experiments.deployment import evaluate_progressive
+
+        return evaluate_progressive(run, profile, episodes, seed)
     from arrl.experiments.policy import initial_theta, load_best, load_run_config
 
     profile = load_run_config(run).eval_profile if profile is None else profile

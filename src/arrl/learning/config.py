@@ -7,10 +7,10 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from arrl.envs import EPISODE_STEPS  # the original counts the optimiser budget in episodes (t_max / 1000 / H)
 from arrl.learning.agents import AGENTS, RLConfig
 from arrl.learning.optimisers import OPTIMISERS
 
-EPISODE_STEPS = 1000  # 20 s at 50 Hz: the original counts the optimiser budget in these (t_max / 1000 / H)
 # BipedalWalkEnv options that have a TrainConfig field of their own (so env_kwargs must not set them)
 _OWN_ENV_FIELDS = ("gait", "base_controller", "residual_scale", "residual_form", "profile")
 

@@ -1,0 +1,119 @@
+"""``arrl export`` and ``arrl deploy``: a run's policy as an ONNX export, run by the torch-free runtime."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from arrl.cli.common import CliError, emit, positive_float, positive_int
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "export", help="a run's best policy as ONNX + deploy.json + manifest (for arrl deploy)",
+        description="Writes policy.onnx (the deterministic actor), deploy.json (theta', gait, scales, limits, "
+                    "residual form, observation layout, training profile) and manifest.json (hashes, versions, "
+                    "command). The ONNX actor is checked against SB3's predict before the command returns.")
+    p.add_argument("--run", required=True, help="run folder (arrl train --out)")
+    p.add_argument("--out", required=True, help="export folder to create (must be new or empty)")
+    p.add_argument("--json", action="store_true", help="print the manifest as JSON")
+    p.set_defaults(func=cmd_export)
+
+    p = subparsers.add_parser(
+        "deploy", help="run an export on the simulator or on a robot over LCM (50 Hz, with safety stops)",
+        description="The exported policy with its base controller at 50 Hz: --robot sim plays one episode on the "
+                    "MuJoCo simulator under --profile; --robot lcm drives a robot (or Cheetah-Software's simulator) "
+                    "through MIT Cheetah-Software's leg_control_command / leg_control_data / state_estimator "
+                    "messages. Ctrl-C: damping at once. See docs/deployment.md for the safety stops.")
+    p.add_argument("export", metavar="EXPORT_DIR", help="folder written by arrl export")
+    p.add_argument("--robot", choices=("sim", "lcm"), default="sim")
+    p.add_argument("--lcm-url", help="LCM provider URL (default LCM's multicast udpm://239.255.76.67:7667?ttl=255)")
+    p.add_argument("--profile", help="sim: reality-gap profile (default: the one the policy was trained on)")
+    p.add_argument("--progressive", action="store_true", help="progressive deployment: ramp A, then the residual "
+                                                              "(paper eqs. 8-9)")
+    p.add_argument("--seconds", type=positive_float,
+                   help="time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)")
+    p.add_argument("--seed", type=int, default=0, help="sim: seed of the episode")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_deploy)
+
+    p = subparsers.add_parser(
+        "deployment-table", help="progressive against direct deployment on the evaluation profiles (README table)",
+        description="For each run folder or theta' file (assets/theta/*.json: pure black-box, zero residual) and "
+                    "each profile: return, distance and falls deployed directly and progressively (paper eqs. 8-9), "
+                    "on the same seeds.")
+    p.add_argument("sources", nargs="+", metavar="RUN_OR_THETA", help="run folders and theta' JSON files")
+    p.add_argument("--profile", action="append", dest="profiles",
+                   help="profile (repeatable; default: the fixed evaluation profiles)")
+    p.add_argument("--episodes", type=positive_int, default=5)
+    p.add_argument("--seed", type=int, default=12345, help="seed of the first episode")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_deployment_table)
+
+
+def cmd_export(args) -> int:
+    if not Path(args.run, "config.json").is_file():
+        raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
+    from arrl.experiments.export import export_run
+
+    manifest = export_run(args.run, args.out, command=" ".join(["arrl", *sys.argv[1:]]) if sys.argv[1:] else None)
+    summary = {"out": args.out, **{f"sha256 {k}": v["sha256"] for k, v in manifest["files"].items()},
+               "max |onnx - sb3|": manifest["check"]["max_abs_diff"]}
+    emit(manifest if args.json else summary, args.json, title="export")
+    return 0
+
+
+def cmd_deploy(args) -> int:
+    from arrl.deploy import DeployController, ProgressiveConfig, SafetyConfig, load_export
+
+    if args.robot == "lcm" and args.profile:
+        raise CliError("--profile is for --robot sim (a real robot has no profile)")
+    if args.robot == "sim" and args.lcm_url:
+        raise CliError("--lcm-url is for --robot lcm")
+    export = load_export(args.export)  # refuses a malformed export before any robot is touched
+    spec = export.spec
+    seconds = args.seconds if args.seconds is not None else (None if args.robot == "sim" else 60.0)
+    safety = SafetyConfig(time_limit_s=seconds)
+    controller = DeployController(spec, export.policy, ProgressiveConfig() if args.progressive else None, safety)
+    if args.robot == "sim":
+        from arrl.deploy.loop import run_episode
+        from arrl.deploy.sim import SimulatedRobot
+
+        max_steps = None
+        if seconds is not None:  # the time limit, then the whole graceful stop
+            max_steps = int(round(seconds / spec.policy_dt)) + controller.schedule.stop_steps + 1
+        robot = SimulatedRobot(spec, args.profile, max_steps=max_steps)
+        result = run_episode(controller, robot, seed=args.seed)
+        robot.close()
+        out = {"robot": "sim", "profile": robot.profile, "deployment": "progressive" if args.progressive else "direct",
+               "return": result["return"], "distance_m": result["distance"], "steps": result["steps"],
+               "fell": result["fell"], "ended": result["ended"], "stop_reason": result["stop_reason"],
+               "fault": result["fault"], "clipped_values": result["clipped"]}
+        emit(out, args.json, title=f"deploy {args.export}")
+        return 0
+    from arrl.deploy.lcm_bridge import DEFAULT_URL, LcmBridgeConfig, LcmRobot
+    from arrl.deploy.loop import run_realtime
+
+    robot = LcmRobot(controller.limits, LcmBridgeConfig(url=args.lcm_url or DEFAULT_URL,
+                                                         control_period=spec.policy_dt))
+    result = run_realtime(controller, robot)
+    periods = result.periods
+    out = {"robot": "lcm", "url": robot.config.url, "deployment": "progressive" if args.progressive else "direct",
+           "steps": result.steps, "ended": result.ended, "reason": result.reason, "late_ticks": result.late_ticks,
+           "mean_rate_hz": (1.0 / (sum(periods) / len(periods))) if periods else None, "sent": robot.sent}
+    emit(out, args.json, title=f"deploy {args.export}")
+    return 0 if result.ended != "fault" else 1
+
+
+def cmd_deployment_table(args) -> int:
+    for source in args.sources:
+        if not Path(source).exists():
+            raise CliError(f"{source!r} does not exist (give run folders or theta' JSON files)")
+    from arrl.experiments.deployment import deployment_table, table_markdown
+
+    rows = deployment_table(args.sources, args.profiles, args.episodes, args.seed)
+    if args.json:
+        emit({"rows": rows}, True)
+    else:
+        print(table_markdown(rows))
+    return 0

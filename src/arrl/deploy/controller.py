@@ -1,0 +1,264 @@
+"""The deployed controller: pi_theta' plus the policy's residual, under the deployment schedule.
+
+:class:`DeployController` rebuilds, from a :class:`~arrl.deploy.spec.DeploySpec`, the controller
+the policy was trained with (the base controller of paper section III-B, the residual in its
+additive or integrated form, section III-C) and turns one :class:`~arrl.deploy.robot.RobotReading`
+per control step into one :class:`~arrl.deploy.robot.LegCommand`:
+
+    observation -> policy -> a (clipped to [-1, 1]) -> residual weight x a -> base controller
+    (gait with A x amplitude weight, PD gains x pd weight) -> joint targets -> limits -> command
+
+Safety stops (:class:`SafetyConfig`) are checked on every reading, before anything is computed:
+
+- a reading that is not finite or not plausible (angles past pi, joints past their hard range by
+  ``joint_margin``, rates past ``max_rate``), older than ``silence_timeout_s``, or with
+  |e_pitch| past ``pitch_error_limit``: the zero-torque damping command, from then on;
+- |e_pitch| past ``stop_pitch_error``, a stop request, or ``time_limit_s``: the graceful stop
+  (:mod:`arrl.deploy.progressive`), then the stance, and the run ends.
+
+The same code runs on the simulator and over LCM (:mod:`arrl.deploy.loop`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from arrl.controllers.base_controller import (
+    STATE_JOINT_INDEX,
+    THETA_NAMES,
+    BaseController,
+    BaseControllerConfig,
+    as_theta,
+)
+from arrl.deploy.progressive import DeploymentSchedule, ProgressiveConfig, RampedGait
+from arrl.deploy.robot import CommandLimits, LegCommand, RobotReading
+from arrl.deploy.spec import DeploySpec
+from arrl.robot.attitude import rpy_rates_scalar
+from arrl.robot.params import MINI_CHEETAH
+
+Policy = Callable[[np.ndarray], np.ndarray]
+MAX_RATE = 100.0  # rad/s, the observation's bound on the angular rate: past it a reading is implausible
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """When the runtime stops, and how (see the module docstring)."""
+
+    pitch_error_limit: float = 0.65  # rad: damping at once (the fall criterion of training, paper section IV-D)
+    stop_pitch_error: float | None = 0.5  # rad: graceful stop (None: off); below the fall so the stop has room
+    silence_timeout_s: float = 0.1  # s without a fresh reading: damping
+    time_limit_s: float | None = 60.0  # s of deployment, then the graceful stop (the original's 60 s; None: none)
+    stop_seconds: float = 2.0  # s of the graceful stop: gait and residual fade, then the PD balance
+    damping_kd: float = 1.0  # N m s/rad of the zero-torque damping command
+    joint_margin: float = 0.3  # rad past the hard joint range that a reading may show before it is implausible
+    max_rate: float = MAX_RATE  # rad/s, the largest plausible angular or joint rate
+
+    def __post_init__(self):
+        for name in ("pitch_error_limit", "silence_timeout_s", "stop_seconds", "damping_kd", "max_rate"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.stop_pitch_error is not None and not 0 < self.stop_pitch_error <= self.pitch_error_limit:
+            raise ValueError("stop_pitch_error must be in (0, pitch_error_limit]")
+        if self.time_limit_s is not None and not self.time_limit_s > 0:
+            raise ValueError(f"time_limit_s must be positive, got {self.time_limit_s}")
+
+
+@dataclass
+class StepInfo:
+    """What one control step did (for logs, scores and tests)."""
+
+    action: np.ndarray  # (8,) the policy's action, clipped to [-1, 1] (zeros after a fault)
+    executed_action: np.ndarray  # (8,) the residual weight times the action: what reached the joints
+    limit_hit: bool  # a target reached its range (the training reward's cost_l)
+    clipped: int  # joint values the limits moved (-1: replaced by damping)
+    weights: tuple[float, float, float]  # amplitude, residual and PD weights of the schedule
+    mode: str  # "run", "stopping", "stopped" or "fault"
+    reason: str | None = None  # why the run stops or faulted
+    observation: np.ndarray | None = None
+
+
+class _RampedBaseController(BaseController):
+    """pi_theta' whose gait generator draws amplitude ``fraction * A`` (progressive deployment)."""
+
+    def __init__(self, gait, theta, config, params, dt):
+        super().__init__(gait, theta, config, params, dt)
+        if self._gait is not None:
+            self._gait = RampedGait(self.gait, self.geometry, dt, config.omega_min, stance=self._hind_stance)
+
+
+class DeployController:
+    """The bipedal walking controller of an export, step by step (see the module docstring).
+
+    Args:
+        spec: the export's spec.
+        policy: observation (n_obs,) float32 -> action (n_action,): the ONNX actor, or any callable.
+        progressive: None for direct deployment, else the ramps of paper eqs. 8-9.
+        safety: the stops.
+    """
+
+    def __init__(self, spec: DeploySpec, policy: Policy, progressive: ProgressiveConfig | None = None,
+                 safety: SafetyConfig = SafetyConfig()):
+        self.spec = spec
+        self.policy = policy
+        self.safety = safety
+        self.limits = CommandLimits.from_spec(spec, safety.damping_kd)
+        self.n_ticks = spec.ticks_per_step
+        self.base = _RampedBaseController(spec.gait if spec.base_controller else None, None,
+                                          BaseControllerConfig(**_controller_config(spec.controller)),
+                                          MINI_CHEETAH, spec.physics_dt)
+        self.theta = as_theta(spec.theta, self.base.gait) if spec.base_controller else np.zeros(len(THETA_NAMES))
+        self._stance = self.base.stance_targets()  # front legs' rest (abad, hip, knee x 2) first
+        self.schedule = DeploymentSchedule(progressive, spec.policy_dt, safety.stop_seconds)
+        self._obs_low = np.asarray(spec.observation_low, np.float32)
+        self._obs_high = np.asarray(spec.observation_high, np.float32)
+        self._kp = np.full(12, spec.kp)
+        self._kd = np.full(12, spec.kd)
+        self._action = np.zeros(8)
+        self._hind_offset = np.zeros(4)
+        self._pd_weight = 1.0
+        self.fault: str | None = None
+        self.stop_reason: str | None = None
+        self.started_at: float | None = None
+        self.pitch_ref = 0.0
+
+    # --- lifecycle -----------------------------------------------------------------------
+    def start(self, reading: RobotReading) -> None:
+        """Balance around the pitch of this first reading (the robot stands); a fresh schedule."""
+        reason = self.implausible(reading)
+        if reason:
+            raise ValueError(f"cannot start on this reading: {reason}")
+        self.base.set_theta(self.theta)
+        self._pd_weight = 1.0
+        self.base.reset(pitch_ref=float(reading.rpy[1]))
+        self.pitch_ref = self.base.pitch_ref
+        self._hind_offset[:] = 0.0
+        self.schedule.reset()
+        self.fault = self.stop_reason = None
+        self.started_at = float(reading.time)
+
+    def request_stop(self, reason: str = "stop request") -> None:
+        """The graceful stop, from the next step on."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+        self.schedule.stop()
+
+    def emergency_stop(self, reason: str = "emergency stop request") -> None:
+        """Damping from the next command on, for good."""
+        if self.fault is None:
+            self.fault = reason
+
+    @property
+    def finished(self) -> bool:
+        """Nothing more to do: the graceful stop ended, or a fault holds the robot in damping."""
+        return self.fault is not None or self.schedule.stopped
+
+    # --- safety ---------------------------------------------------------------------------
+    def implausible(self, r: RobotReading) -> str | None:
+        """Why a reading cannot be trusted (not finite, angles or rates out of range), or None."""
+        s = self.safety
+        arrays = (r.rpy, r.omega_world, r.q, r.qd)
+        if not all(np.all(np.isfinite(a)) for a in arrays) or not np.isfinite(r.time):
+            return "non-finite reading"
+        if np.any(np.abs(r.rpy) > np.pi + 1e-6):
+            return "attitude out of range"
+        limits = self.limits.joint_limits
+        if np.any(r.q < limits[:, 0] - s.joint_margin) or np.any(r.q > limits[:, 1] + s.joint_margin):
+            return "joint angle out of range"
+        if np.any(np.abs(r.omega_world) > s.max_rate) or np.any(np.abs(r.qd) > s.max_rate):
+            return "rate out of range"
+        return None
+
+    def check(self, reading: RobotReading) -> str | None:
+        """The fault this reading raises (damping), or None. Latches; safe to call from any thread."""
+        if self.fault is not None:
+            return self.fault
+        s = self.safety
+        reason = self.implausible(reading)
+        if reason is None and reading.age > s.silence_timeout_s:
+            reason = f"no fresh state for {reading.age * 1000:.0f} ms"
+        if reason is None and abs(float(reading.rpy[1]) - self.pitch_ref) > s.pitch_error_limit:
+            reason = f"|e_pitch| {abs(float(reading.rpy[1]) - self.pitch_ref):.2f} rad past {s.pitch_error_limit}"
+        if reason is not None:
+            self.fault = reason
+        return self.fault
+
+    # --- one step -------------------------------------------------------------------------
+    def observation(self, reading: RobotReading) -> np.ndarray:
+        """The policy's input as the env built it: rpy, omega, the 8 joints (+ hind offsets, gait clock)."""
+        parts = [reading.rpy, reading.omega_world, reading.q[STATE_JOINT_INDEX]]
+        if self.spec.observe_gait_state:
+            gait = self.base.gait_generator
+            phase = 2 * np.pi * gait.tick_in_cycle / max(gait.cycle_ticks, 1) if gait is not None else 0.0
+            parts += [self._hind_offset, [np.sin(phase), np.cos(phase)]]
+        obs = np.concatenate(parts).astype(np.float32)
+        if not np.isfinite(obs).all():
+            obs = np.nan_to_num(obs, nan=0.0)
+        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
+
+    def step(self, reading: RobotReading) -> tuple[LegCommand, StepInfo]:
+        """This period's command from this period's reading."""
+        zero = np.zeros(8)
+        if self.check(reading) is not None:
+            command = self.limits.damping(self.n_ticks, reading.q)
+            return command, StepInfo(zero, zero, False, -1, (0.0, 0.0, 0.0), "fault", self.fault)
+        s = self.safety
+        e_pitch = self.pitch_ref - float(reading.rpy[1])
+        if self.stop_reason is None:
+            if s.stop_pitch_error is not None and abs(e_pitch) > s.stop_pitch_error:
+                self.request_stop(f"|e_pitch| {abs(e_pitch):.2f} rad past {s.stop_pitch_error}")
+            elif s.time_limit_s is not None and reading.time - self.started_at >= s.time_limit_s - 1e-9:
+                self.request_stop(f"time limit {s.time_limit_s:g} s")
+        _, pitch_rate, _ = rpy_rates_scalar(reading.omega_world, reading.rpy)
+        weights = self.schedule.update(e_pitch, -pitch_rate)
+        obs = self.observation(reading)
+        a = self._action
+        a[:] = 0.0
+        a[: self.spec.action_dim] = np.asarray(self.policy(obs), float).reshape(-1)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+        executed = a * weights.residual if weights.residual != 1.0 else a.copy()
+        targets = self._base_targets(reading, executed, weights)
+        command, clipped = self.limits.clip(LegCommand(targets, self._kp, self._kd), reading)
+        mode = "stopped" if self.schedule.stopped else "stopping" if self.schedule.stopping else "run"
+        info = StepInfo(a.copy(), executed, self.base.limit_hit, clipped, weights.as_tuple(), mode, self.stop_reason, obs)
+        return command, info
+
+    def _base_targets(self, reading: RobotReading, a: np.ndarray, weights) -> np.ndarray:
+        spec, base = self.spec, self.base
+        gait = base.gait_generator
+        if gait is not None:
+            gait.fraction = weights.amplitude
+            ramping_dx = self.schedule.config is not None and self.schedule.config.ramp_step_length
+            gait.stance_blend = weights.amplitude if self.schedule.stopping or ramping_dx else 1.0
+        if weights.pd != self._pd_weight:  # PD gains act at once; A, omega and dx keep their cycle
+            theta = self.theta.copy()
+            theta[2:6] *= weights.pd
+            base.set_theta(theta)
+            self._pd_weight = weights.pd
+        targets = self._residual_targets(reading, a, weights)
+        if self.schedule.stopping:  # the front legs' accumulated PD offset fades with the PD weight too
+            targets[:, :6] = self._stance[:6] + weights.pd * (targets[:, :6] - self._stance[:6])
+        return targets
+
+    def _residual_targets(self, reading: RobotReading, a: np.ndarray, weights) -> np.ndarray:
+        spec, base = self.spec, self.base
+        scale = spec.residual_scale
+        front = scale * spec.front_action_gain * a[:4]
+        if spec.residual_form == "additive":
+            hind = scale * spec.hind_action_gain * a[4:]
+            return base.step(reading, self.n_ticks, hind_offset=hind, front_target=front)
+        limit = spec.hind_offset_limit
+        offset = self._hind_offset + scale * spec.hind_offset_gain * a[4:]
+        self._hind_offset = np.minimum(np.maximum(offset, -limit), limit)
+        # the offsets integrate past residuals: a graceful stop fades them with the residual's weight
+        fade = weights.residual if self.schedule.stopping else 1.0
+        return base.step(reading, self.n_ticks, front, self._hind_offset * fade if fade != 1.0 else self._hind_offset)
+
+
+def _controller_config(values: dict) -> dict:
+    """BaseControllerConfig fields from JSON (lists back to tuples)."""
+    out = dict(values)
+    out["target_range"] = tuple(tuple(pair) for pair in out["target_range"])
+    return out

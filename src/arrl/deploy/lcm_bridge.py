@@ -1,0 +1,205 @@
+"""The robot over LCM, in MIT Cheetah-Software's message layout (the ``lcm`` optional extra).
+
+:class:`LcmRobot` publishes ``leg_control_command_lcmt`` on ``leg_control_command`` and listens to
+``leg_control_data_lcmt`` (joint encoders) on ``leg_control_data`` and ``state_estimator_lcmt`` on
+``state_estimator``: the channels Cheetah-Software's ``RobotRunner`` uses. Joint arrays are
+leg-major (FR, FL, RR, RL) x (abad, hip, knee), Cheetah-Software's order and ours. The attitude
+is taken from the estimator's quaternion (w, x, y, z) and turned into the project's Y-Z-X
+roll/pitch/yaw (:mod:`arrl.robot.attitude`): the estimator's own Z-Y-X ``rpy`` is singular near
+the bipedal torso's 1.27 rad pitch. Encoder calibration offsets (``encoder_offset``) are subtracted
+from the measured angles and added back to the commanded ones.
+
+Safety, on top of the controller's own checks:
+
+- a receive thread handles messages as they come and runs the controller's guard
+  (:meth:`~arrl.deploy.controller.DeployController.check`) on every new reading: a fault
+  (non-finite or implausible state, |e_pitch| past its limit) publishes the damping command at
+  once, from that thread, not at the next tick;
+- a stream counts as fresh only when a message arrives whose bytes differ from the last one (a
+  frozen driver repeating itself is as good as silent); the reading's ``age`` is that of the older
+  stream; the receive thread runs the guard every ``handle_timeout_ms`` when nothing arrives, so an
+  age past 100 ms turns into damping within a few ms, between the loop's ticks;
+- once damping has been sent, nothing else is: :meth:`send` replaces any later command by damping.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from arrl.deploy.lcm_types import leg_control_command_lcmt, leg_control_data_lcmt, state_estimator_lcmt
+from arrl.deploy.robot import N_JOINTS, CommandLimits, LegCommand, RobotReading
+from arrl.robot.attitude import rpy_scalar
+
+DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=255"  # LCM's default multicast provider
+
+
+@dataclass(frozen=True)
+class LcmBridgeConfig:
+    """Where the robot is and how its messages are read."""
+
+    url: str = DEFAULT_URL  # LCM provider URL ("memq://" in-process for tests)
+    command_channel: str = "leg_control_command"
+    data_channel: str = "leg_control_data"
+    state_channel: str = "state_estimator"
+    control_period: float = 0.02  # s between commands: 50 Hz
+    encoder_offset: tuple[float, ...] = (0.0,) * N_JOINTS  # rad, measured minus true joint angle (calibration)
+    handle_timeout_ms: int = 2  # receive thread's wait per handle call
+
+
+def quat_to_matrix(quat) -> list[list[float]]:
+    """Rotation (body to world) of a unit quaternion (w, x, y, z), as nested lists."""
+    w, x, y, z = (float(v) for v in quat)
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+
+
+def command_message(command: LegCommand, encoder_offset: np.ndarray) -> leg_control_command_lcmt:
+    """The first tick of a command in Cheetah-Software's layout (joint-space fields; Cartesian ones zero)."""
+    msg = leg_control_command_lcmt()
+    q_des = command.first + encoder_offset if not command.damping else command.first
+    msg.q_des = [float(v) for v in q_des]
+    msg.qd_des = [float(v) for v in command.qd_des]
+    msg.tau_ff = [float(v) for v in command.tau_ff]
+    msg.kp_joint = [float(v) for v in command.kp]
+    msg.kd_joint = [float(v) for v in command.kd]
+    return msg  # f_ff, p_des, v_des and the Cartesian gains keep lcm-gen's zeros
+
+
+class LcmRobot:
+    """A robot (or Cheetah-Software's simulator) on an LCM bus; see the module docstring.
+
+    Args:
+        limits: the export's command limits (its damping command is what every stop sends).
+        config: URL, channels, period, calibration.
+        lc: an existing ``lcm.LCM`` to share (a test peer on ``memq://`` must share the bus);
+            None: a new one on ``config.url``.
+        clock: monotonic seconds.
+    """
+
+    def __init__(self, limits: CommandLimits, config: LcmBridgeConfig = LcmBridgeConfig(), lc=None,
+                 clock: Callable[[], float] = time.monotonic):
+        try:
+            import lcm
+        except ImportError:
+            raise ValueError("the LCM bridge needs the lcm package: pip install 'arrl[lcm]'") from None
+        offset = np.asarray(config.encoder_offset, float)
+        if offset.shape != (N_JOINTS,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"encoder_offset must be {N_JOINTS} finite numbers")
+        self.config = config
+        self.limits = limits
+        self.control_period = config.control_period
+        self.clock = clock
+        try:
+            self.lc = lc if lc is not None else lcm.LCM(config.url)
+        except Exception as error:  # lcm raises RuntimeError / IOError for a bad URL
+            raise ValueError(f"cannot open LCM at {config.url!r}: {error}") from None
+        self._offset = offset
+        self._lock = threading.RLock()
+        self._data = self._state = None  # decoded messages
+        self._raw = {config.data_channel: None, config.state_channel: None}
+        self._fresh = {config.data_channel: -np.inf, config.state_channel: -np.inf}
+        self._guard: Callable | None = None
+        self.fault: str | None = None
+        self.sent = 0
+        self.received = 0
+        self._subscriptions = [self.lc.subscribe(config.data_channel, self._on_message),
+                               self.lc.subscribe(config.state_channel, self._on_message)]
+        self._running = True
+        self._thread = threading.Thread(target=self._receive, name="lcm-bridge", daemon=True)
+        self._thread.start()
+
+    # --- receiving -----------------------------------------------------------------------
+    def _receive(self) -> None:
+        while self._running:
+            if self.lc.handle_timeout(self.config.handle_timeout_ms) <= 0:
+                self._run_guard()  # silence is news too: the guard sees the reading's age grow
+
+    def _on_message(self, channel: str, data: bytes) -> None:
+        try:
+            msg = (leg_control_data_lcmt if channel == self.config.data_channel else state_estimator_lcmt).decode(data)
+        except (ValueError, Exception):  # a foreign or truncated message: ignored, the stream stays stale
+            return
+        with self._lock:
+            self.received += 1
+            if data != self._raw[channel]:  # a repeated payload is no news
+                self._fresh[channel] = self.clock()
+                self._raw[channel] = data
+            if channel == self.config.data_channel:
+                self._data = msg
+            else:
+                self._state = msg
+        self._run_guard()
+
+    def _run_guard(self) -> None:
+        guard = self._guard
+        if guard is not None and self.fault is None:
+            reading = self.read()
+            reason = guard(reading) if reading is not None else None
+            if reason is not None:
+                self.latch(reason, reading)
+
+    # --- the Robot interface ------------------------------------------------------------------
+    def read(self) -> RobotReading | None:
+        """The latest reading (None until both streams have spoken)."""
+        with self._lock:
+            data, state = self._data, self._state
+            fresh = min(self._fresh.values())
+        if data is None or state is None:
+            return None
+        now = self.clock()
+        quat = np.asarray(state.quat, float)
+        norm = float(np.linalg.norm(quat)) if np.all(np.isfinite(quat)) else np.nan
+        if np.isfinite(norm) and 0.9 < norm < 1.1:
+            rpy = np.array(rpy_scalar(quat_to_matrix(quat / norm)))
+        else:  # not a rotation: the reading is implausible, the controller's check damps
+            rpy = np.full(3, np.nan)
+        return RobotReading(time=now, rpy=rpy, omega_world=np.asarray(state.omegaWorld, float),
+                            q=np.asarray(data.q, float) - self._offset, qd=np.asarray(data.qd, float),
+                            age=now - fresh)
+
+    def set_guard(self, guard: Callable[[RobotReading], str | None]) -> None:
+        """Run ``guard`` on every new reading from now on; a reason it returns latches damping."""
+        with self._lock:
+            self._guard = guard
+
+    def latch(self, reason: str, reading: RobotReading | None = None) -> None:
+        """Damping now and from now on (any thread)."""
+        with self._lock:
+            if self.fault is None:
+                self.fault = reason
+            self._publish(self.limits.damping(1, None if reading is None else reading.q))
+
+    def emergency_stop(self, reason: str = "emergency stop request") -> None:
+        self.latch(reason, self.read())
+
+    def send(self, command: LegCommand) -> None:
+        with self._lock:
+            if self.fault is not None and not command.damping:
+                command = self.limits.damping(1, None)
+            self._publish(command)
+
+    def _publish(self, command: LegCommand) -> None:
+        msg = command_message(command, self._offset)
+        self.lc.publish(self.config.command_channel, msg.encode())
+        self.sent += 1
+
+    def close(self) -> None:
+        """Damping (if this bridge ever commanded the robot), then stop listening (the bus itself is
+        left open when it was given)."""
+        if not self._running:
+            return
+        if self.sent:
+            self.latch(self.fault or "closed")
+        self._running = False
+        self._thread.join(timeout=1.0)
+        for _ in range(64):  # deliver what is queued (an in-process memq:// bus delivers on handle only)
+            if self.lc.handle_timeout(0) <= 0:
+                break
+        for subscription in self._subscriptions:
+            self.lc.unsubscribe(subscription)

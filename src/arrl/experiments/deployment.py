@@ -1,0 +1,151 @@
+"""Progressive against direct deployment on the reality-gap profiles (paper section IV-D, Tables I-II).
+
+- :func:`deployed_episodes`: episodes of the deployment runtime (:mod:`arrl.deploy`) on the
+  simulator, summarised like every other episode list (:func:`arrl.envs.episodes.summarise`),
+  plus ``stops``: episodes a graceful stop ended before the episode's end (not falls);
+- :func:`evaluate_progressive`: ``arrl evaluate --progressive``, the rows of
+  :func:`arrl.experiments.evaluate.evaluate_run` under progressive deployment;
+- :func:`deployment_table`: for runs and theta' files, direct (the policy and pi_theta' as trained:
+  :func:`~arrl.envs.episodes.run_episodes`) beside progressive deployment on each profile
+  (``arrl deployment-table``, the README's table).
+
+Direct rows run the training env itself; progressive rows run the deployment runtime with the
+same policy callable on the same seeds, hence the same robots (the runtime is bit-identical to the
+env in direct mode: tests/test_deploy.py).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from arrl.deploy.controller import DeployController, SafetyConfig
+from arrl.deploy.progressive import ProgressiveConfig
+
+TABLE_SEED = 12345  # as arrl evaluate: no training or evaluation seed of a run reaches it
+
+
+def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
+                      progressive: ProgressiveConfig | None = ProgressiveConfig(),
+                      safety: SafetyConfig = SafetyConfig(time_limit_s=None)) -> dict:
+    """``episodes`` runtime episodes from seeds seed, seed + 1, ... on ``profile``; ``policy`` None: zero residual."""
+    from arrl.deploy.loop import run_episode
+    from arrl.deploy.sim import SimulatedRobot
+    from arrl.envs.episodes import summarise
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    act = policy if policy is not None else (lambda obs: np.zeros(spec.action_dim, np.float32))
+    robot = SimulatedRobot(spec, profile)
+    controller = DeployController(spec, act, progressive, safety)
+    results = [run_episode(controller, robot, seed + i) for i in range(episodes)]
+    robot.close()
+    summary = summarise(results)
+    summary["stops"] = int(sum(r["ended"] == "stopped" for r in results))
+    summary["ended"] = [r["ended"] for r in results]
+    return summary
+
+
+def _spec_with_theta(spec, theta):
+    from dataclasses import replace
+
+    from arrl.controllers.base_controller import theta_dict
+
+    return replace(spec, theta=theta_dict(theta))
+
+
+def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, seed: int) -> dict:
+    """:func:`~arrl.experiments.evaluate.evaluate_run`'s report with every row deployed progressively."""
+    from arrl.experiments.evaluate import ROW_FIELDS, _difference
+    from arrl.experiments.export import deploy_spec
+    from arrl.experiments.policy import initial_theta, load_best, load_run_config
+
+    profile = load_run_config(run).eval_profile if profile is None else profile
+    config, env, policy = load_best(run, profile)
+    spec = deploy_spec(config, env, run)
+    theta = env.theta
+    env.close()
+
+    def row(theta_row, with_policy: bool) -> dict:
+        summary = deployed_episodes(_spec_with_theta(spec, theta_row), policy if with_policy else None, profile,
+                                    episodes, seed)
+        return {**{k: summary[k] for k in ROW_FIELDS}, "stops": summary["stops"]}
+
+    rows = {"policy": row(theta, True)}
+    rows["theta_alone"] = rows["policy"] if policy is None else row(theta, False)
+    for name, main_phase in (("main_phase_start", True), ("initial_theta", False)):
+        start = initial_theta(run, main_phase=main_phase)
+        rows[name] = rows["theta_alone"] if np.array_equal(start, theta) else row(start, False)
+    return {
+        "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
+        "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
+        "profile": profile, "episodes": episodes, "seed": seed, "deployment": "progressive",
+        **rows,
+        "residual_share": _difference(rows["policy"], rows["theta_alone"]),
+        "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
+        "beats_initial_theta": bool(rows["policy"]["mean_return"] > rows["initial_theta"]["mean_return"]),
+    }
+
+
+def _source(path: Path):
+    """(label, train config, env factory theta', policy or None) of a run folder or a theta' JSON file."""
+    from arrl.learning.config import TrainConfig
+
+    if path.is_dir():
+        from arrl.experiments.policy import load_best
+
+        config, env, policy = load_best(path)
+        theta = env.theta
+        env.close()
+        return f"{path.name} ({config.family}, {config.gait})", config, theta, policy
+    try:
+        saved = json.loads(path.read_text())
+        gait, theta = saved["gait"], saved["theta"]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+        raise ValueError(f"{path} is neither a run folder nor a theta' file with 'gait' and 'theta': {error}") from None
+    from arrl.controllers.base_controller import as_theta
+
+    return f"{path.stem} theta' (bb, {gait})", TrainConfig(agent="none", gait=gait), as_theta(theta, gait), None
+
+
+def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABLE_SEED) -> list[dict]:
+    """One row per (source, profile): direct and progressive return, distance, falls (and stops).
+
+    ``sources``: run folders and theta' JSON files (``assets/theta/*.json``); ``profiles`` None:
+    the fixed evaluation profiles of ``arrl/robots/profiles.toml``.
+    """
+    from arrl.envs.episodes import run_episodes
+    from arrl.experiments.export import deploy_spec
+    from arrl.learning.trainer import make_env
+    from arrl.robots.profiles import evaluation_profiles
+
+    profiles = list(evaluation_profiles() if profiles is None else profiles)
+    rows = []
+    for source in map(Path, sources):
+        label, config, theta, policy = _source(source)
+        for profile in profiles:
+            env = make_env(config, profile)
+            env.set_theta(theta)
+            direct = run_episodes(env, policy, episodes, seed)
+            spec = deploy_spec(config, env, source)
+            env.close()
+            progressive = deployed_episodes(spec, policy, profile, episodes, seed)
+            rows.append({"source": label, "profile": profile, "episodes": episodes,
+                         **{f"direct_{k}": direct[k] for k in ("mean_return", "mean_distance", "falls")},
+                         **{f"progressive_{k}": progressive[k] for k in ("mean_return", "mean_distance", "falls", "stops")}})
+    return rows
+
+
+def table_markdown(rows: list[dict]) -> str:
+    """The table as Markdown (README section "From simulation to a robot")."""
+    lines = ["| policy | profile | direct return | direct distance (m) | direct falls | progressive return | "
+             "progressive distance (m) | progressive falls | progressive stops |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        n = r["episodes"]
+        lines.append(f"| {r['source']} | {r['profile']} | {r['direct_mean_return']:.1f} | {r['direct_mean_distance']:.2f} | "
+                     f"{r['direct_falls']}/{n} | {r['progressive_mean_return']:.1f} | {r['progressive_mean_distance']:.2f} | "
+                     f"{r['progressive_falls']}/{n} | {r['progressive_stops']}/{n} |")
+    return "\n".join(lines)

@@ -1,0 +1,210 @@
+"""The deployment runtime on the simulator: the trained episode reproduced, progressive deployment
+(paper eqs. 8-9), the graceful stop and the safety stops."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from arrl.cli.main import main
+from arrl.deploy import DeployController, DeploymentSchedule, ProgressiveConfig, SafetyConfig, load_export
+from arrl.deploy.loop import run_episode
+from arrl.deploy.robot import RobotReading
+from arrl.deploy.sim import SimulatedRobot
+
+from test_export import exported  # noqa: F401  (the session's tiny run and its export)
+
+NO_TIME_LIMIT = SafetyConfig(time_limit_s=None)
+
+
+def _env_episode(run, profile, seed, steps=1000):
+    """The training env's episode of the run's best policy: actions, observations, result."""
+    from arrl.envs.episodes import run_episode as env_episode
+    from arrl.experiments.policy import load_best
+    from arrl.learning.trainer import make_env
+
+    config, _, policy = load_best(run)
+    env = make_env(replace(config, env_kwargs={"max_steps": steps}), profile)
+    env.set_theta(json.loads((run / "best" / "theta.json").read_text())["theta"])
+    actions = []
+    result = env_episode(env, lambda obs: actions.append(np.asarray(policy(obs), float)) or actions[-1], seed=seed)
+    return policy, np.array(actions), result
+
+
+def _runtime_episode(spec, policy, profile, seed, steps=1000, progressive=None, safety=NO_TIME_LIMIT):
+    robot = SimulatedRobot(spec, profile, max_steps=steps)
+    controller = DeployController(spec, policy, progressive, safety)
+    infos = []
+    result = run_episode(controller, robot, seed, on_step=lambda r, command, info: infos.append((command, info)))
+    return result, infos, controller
+
+
+def test_runtime_gives_the_sb3_policys_actions_and_episode(exported):
+    """Over a 1000-step walk: the ONNX actor in the loop answers every observation as SB3 does
+    (< 1e-5), and the runtime's stack driven by SB3's actor replays the training env's episode
+    (actions and return identical; 1e-6 asked)."""
+    run, folder = exported
+    export = load_export(folder)
+    sb3, env_actions, env_result = _env_episode(run, "nominal", seed=3)
+    result, infos, _ = _runtime_episode(export.spec, export.policy, "nominal", seed=3)
+    assert env_result["steps"] == result["steps"] == 1000 and not result["fell"]
+    observations = np.array([info.observation for _, info in infos])
+    actions = np.array([info.action for _, info in infos])
+    assert np.abs(actions - np.array([sb3(o) for o in observations])).max() < 1e-5
+    assert result["clipped"] == 0  # the limits never had to move a target of this walk
+    replay, replay_infos, _ = _runtime_episode(export.spec, sb3, "nominal", seed=3)
+    assert np.abs(np.array([i.action for _, i in replay_infos]) - env_actions).max() < 1e-5
+    assert abs(replay["return"] - env_result["return"]) < 1e-6 and replay["steps"] == 1000
+    # with ONNX in the loop the 1-ulp kernel differences (~1e-8 here) grow through the contacts,
+    # yet the episode stays the trained one: same length, no fall, return within 0.1 per mille
+    assert abs(result["return"] - env_result["return"]) < 1e-4 * abs(env_result["return"])
+
+
+def test_schedule_ramps_a_then_the_residual_at_the_robots_rates():
+    config = ProgressiveConfig()
+    schedule = DeploymentSchedule(config, step_s=0.02)
+    weights = [schedule.update(0.0, 0.0).as_tuple() for _ in range(80)]
+    amplitude = np.array([w[0] for w in weights])
+    residual = np.array([w[1] for w in weights])
+    assert np.all(amplitude[:20] == 0) and amplitude[20] == pytest.approx(0.01)  # 200 ticks of PD alone, then +0.001/tick
+    steps = np.diff(amplitude)
+    assert steps[amplitude[:-1] < 0.2 - 1e-9][20:].max() == pytest.approx(0.01)
+    assert steps[(amplitude[:-1] >= 0.2) & (amplitude[:-1] < 0.4 - 1e-9)] == pytest.approx(0.04)
+    assert steps[(amplitude[:-1] >= 0.4) & (amplitude[:-1] < 1 - 0.08)] == pytest.approx(0.08)
+    assert np.all(residual[amplitude < 0.8] == 0)  # the residual waits for 80 % of A_set
+    assert residual[-1] == 1.0 and amplitude[-1] == 1.0
+    assert np.diff(residual).max() == pytest.approx(0.1)  # +0.01 per tick
+
+
+def test_schedule_holds_both_ramps_while_the_gate_fails():
+    schedule = DeploymentSchedule(ProgressiveConfig(), step_s=0.02)
+    for _ in range(40):
+        schedule.update(0.0, 0.0)
+    held = schedule.weights.as_tuple()
+    for _ in range(10):  # a burst of |e_pitch| = 10: the 2 s mean (41..50 samples) passes 0.15 at once
+        assert schedule.update(10.0, 0.0).as_tuple() == held
+    assert not schedule.gate_open and schedule.gate_closed_steps == 10
+    for _ in range(150):  # the large errors leave the 100-step window: the ramps go on
+        schedule.update(0.0, 0.0)
+    assert schedule.gate_open and schedule.weights.residual == 1.0
+    rate = DeploymentSchedule(ProgressiveConfig(), step_s=0.02)
+    for _ in range(60):
+        rate.update(0.0, 1.0)  # |d e_pitch/dt| 1 rad/s > 0.35: nothing ramps
+    assert rate.weights.as_tuple() == (0.0, 0.0, 1.0)
+
+
+def test_graceful_stop_fades_everything_to_the_stance(exported):
+    spec = load_export(exported[1]).spec
+    controller = DeployController(spec, lambda obs: np.full(8, 0.05, np.float32), None, NO_TIME_LIMIT)
+    robot = SimulatedRobot(spec, "nominal", max_steps=400)
+    robot.reset(0)
+    controller.start(robot.read())
+    for _ in range(100):
+        command, _ = controller.step(robot.read())
+        robot.send(command)
+    assert controller.fault is None
+    controller.request_stop()
+    infos = []
+    while not controller.finished:
+        command, info = controller.step(robot.read())
+        robot.send(command)
+        infos.append(info)
+    weights = np.array([i.weights for i in infos])
+    assert len(infos) == controller.schedule.stop_steps == 100  # 2 s at 50 Hz
+    assert np.all(np.diff(weights, axis=0) <= 1e-12) and np.all(weights[-1] == 0)
+    assert weights[49].tolist() == [0.0, 0.0, 1.0]  # gait and residual gone after 1 s, the PD balance still on
+    assert infos[-1].mode == "stopped" and not robot.fell
+    assert np.abs(command.q_des - controller.base.stance_targets()).max() < 1e-9  # PD, gait, residual: all gone
+
+
+def _reading(q, pitch=1.27, age=0.0, time=1.0, omega=(0.0, 0.0, 0.0)):
+    return RobotReading(time, np.array([0.0, pitch, 0.0]), np.asarray(omega, float), np.asarray(q, float), np.zeros(12), age)
+
+
+@pytest.mark.parametrize("fault, reading_change", [
+    ("non-finite", {"pitch": np.nan}),
+    ("attitude", {"pitch": 7.0}),
+    ("no fresh state", {"age": 0.15}),
+    ("e_pitch", {"pitch": 1.27 + 0.7}),
+    ("rate", {"omega": (0.0, 1e6, 0.0)}),
+])
+def test_safety_faults_send_damping_for_good(exported, fault, reading_change):
+    spec = load_export(exported[1]).spec
+    controller = DeployController(spec, lambda obs: np.zeros(8, np.float32))
+    stance = controller.base.stance_targets()
+    controller.start(_reading(stance))
+    command, info = controller.step(_reading(stance, time=1.02))
+    assert not command.damping and command.kp[0] == spec.kp
+    command, info = controller.step(_reading(stance, **{"time": 1.04, **reading_change}))
+    assert command.damping and info.mode == "fault" and fault in info.reason
+    assert np.all(command.kp == 0) and np.all(command.tau_ff == 0) and np.all(command.kd > 0)
+    command, _ = controller.step(_reading(stance, time=1.06))  # a good reading does not undo it
+    assert command.damping and controller.finished
+
+
+def test_pitch_error_and_time_limit_start_the_graceful_stop(exported):
+    spec = load_export(exported[1]).spec
+    for change, reason in (({"pitch": 1.27 + 0.55}, "e_pitch"), ({"time": 1.0 + 3.0}, "time limit")):
+        controller = DeployController(spec, lambda obs: np.zeros(8, np.float32), None, SafetyConfig(time_limit_s=3.0))
+        stance = controller.base.stance_targets()
+        controller.start(_reading(stance))
+        command, info = controller.step(_reading(stance, **{"time": 1.02, **change}))
+        assert not command.damping and info.mode == "stopping" and reason in info.reason
+
+
+def test_torque_limits_clip_targets_far_from_the_joints(exported):
+    spec = load_export(exported[1]).spec
+    controller = DeployController(spec, lambda obs: np.zeros(8, np.float32))
+    stance = controller.base.stance_targets()
+    controller.start(_reading(stance))
+    q = stance.copy()
+    q[7] += 1.0  # RR_hip 1 rad from its target: kp 80 would ask 80 N m of an 18 N m motor
+    command, info = controller.step(_reading(q, time=1.02))
+    torque = spec.kp * (command.q_des - q)
+    assert info.clipped > 0 and np.all(np.abs(torque) <= np.asarray(spec.torque_limits) + 1e-9)
+    limits = np.asarray(spec.joint_limits)
+    assert np.all(command.q_des >= limits[:, 0]) and np.all(command.q_des <= limits[:, 1])
+
+
+def test_progressive_deployment_walks_and_ramps_fully(exported):
+    export = load_export(exported[1])
+    result, infos, controller = _runtime_episode(export.spec, export.policy, "nominal", seed=1, steps=300,
+                                                 progressive=ProgressiveConfig())
+    weights = np.array([i.weights for _, i in infos])
+    assert not result["fell"] and result["steps"] == 300 and result["distance"] > 0.05
+    assert weights[0].tolist() == [0.0, 0.0, 1.0] and weights[-1].tolist() == [1.0, 1.0, 1.0]
+    assert np.all(np.diff(weights[:, 0]) >= 0) and np.all(np.diff(weights[:, 1]) >= 0)
+
+
+def test_deploy_cli_on_the_simulator_with_a_time_limit(exported, capsys):
+    assert main(["deploy", str(exported[1]), "--robot", "sim", "--profile", "sensor_lag", "--progressive",
+                 "--seconds", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["ended"] == "stopped" and out["stop_reason"] == "time limit 2 s" and out["steps"] == 200  # 2 s, then the 2 s stop
+    assert main(["deploy", str(exported[1]), "--robot", "lcm", "--profile", "nominal"]) == 2
+
+
+def test_evaluate_progressive_on_a_profile(exported):
+    from arrl.experiments.evaluate import evaluate_run
+
+    report = evaluate_run(exported[0], "low_friction", 1, 7, progressive=True)
+    assert report["deployment"] == "progressive" and "policy_exploring" not in report
+    assert report["policy"]["mean_steps"] == 60 and "stops" in report["policy"]  # the run's 60-step episodes
+
+
+def test_ramping_the_step_length_with_a_starts_from_the_stance(exported):
+    """ProgressiveConfig(ramp_step_length=True): at A = 0 the hind legs hold the stance instead of
+    dragging the feet through dx (eq. 8 ramps A alone, the default)."""
+    spec = load_export(exported[1]).spec
+    stance = None
+    for ramp_dx in (False, True):
+        controller = DeployController(spec, lambda obs: np.zeros(8, np.float32),
+                                      ProgressiveConfig(ramp_step_length=ramp_dx), NO_TIME_LIMIT)
+        stance = controller.base.stance_targets()
+        controller.start(_reading(stance))
+        command, info = controller.step(_reading(stance, time=1.02))
+        hind = command.q_des[:, [7, 8, 10, 11]]
+        assert info.weights[0] == 0.0
+        moving = np.abs(hind - stance[[7, 8, 10, 11]]).max()
+        assert (moving < 1e-12) == ramp_dx
