@@ -64,5 +64,13 @@ def test_penalty_needs_an_agent_that_has_it():
 def test_an_agent_saved_by_sb3_td3_loads_as_plain_td3(tmp_path):
     trained("stable_baselines3:TD3", steps=60).save(tmp_path / "sb3.zip")
     model = ResidualTD3.load(tmp_path / "sb3.zip", env=pendulum(), device="cpu")
+    reference = TD3.load(tmp_path / "sb3.zip", env=pendulum(), device="cpu")
     assert model.residual_penalty == 0.0
-    model.learn(100)  # past learning_starts (50): SB3's own update runs
+    before = actor_vector(model)
+    for agent in (model, reference):
+        agent.set_random_seed(5)
+        agent.learn(100)  # past learning_starts (50): the update runs
+    assert not torch.equal(actor_vector(model), before)  # it trained
+    assert torch.equal(actor_vector(model), actor_vector(reference))  # exactly as SB3's TD3 trains it
+    assert torch.equal(torch.nn.utils.parameters_to_vector(model.critic.parameters()),
+                       torch.nn.utils.parameters_to_vector(reference.critic.parameters()))

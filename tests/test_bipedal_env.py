@@ -1,4 +1,5 @@
-"""The bipedal env: gymnasium API, determinism, the standing score, residual semantics, reward and termination."""
+"""The bipedal env: gymnasium API, determinism, the standing score, residual semantics, reward and termination,
+the stand-up reset, the graceful stop, and config validation."""
 
 import pickle
 
@@ -9,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import arrl.envs  # noqa: F401  (registers the env)
 from arrl.controllers.base_controller import BaseControllerConfig, THETA_NAMES
-from arrl.envs.bipedal import OBSERVATION_NAMES, BipedalWalkEnv
+from arrl.envs.bipedal import OBSERVATION_NAMES, BipedalWalkConfig, BipedalWalkEnv
 from arrl.robot.params import JOINT_NAMES
 
 PD_ONLY = (0.0, 0.0, 0.02, 0.002, 0.0, 0.0, 0.0)
@@ -220,16 +221,60 @@ def test_pickled_env_continues_identically():
         assert r_a == r_b
 
 
-def test_transition_reset_stands_up_or_says_it_cannot():
+def test_transition_reset_stands_up_from_four_legs_and_balances():
     env = BipedalWalkEnv(gait=None, theta=PD_ONLY, reset_mode="transition")
-    try:
-        obs, info = env.reset(seed=0)
-    except NotImplementedError as error:
-        assert "transition" in str(error)
-        return
-    assert obs[1] == pytest.approx(info["pitch_ref"], abs=1e-6)
-    _, _, terminated, _, _ = env.step(np.zeros(8))
-    assert not terminated
+    obs, info = env.reset(seed=0)
+    stance_pitch = BipedalWalkEnv(gait=None, theta=PD_ONLY).reset(seed=0)[0][1]
+    assert info["transition_success"] and info["transition_duration"] > 1.0
+    assert env.sim.time > 1.0  # it stood up; a stance spawn settles for 10 ticks at most
+    assert obs[1] == pytest.approx(stance_pitch, abs=0.1) and env.robot.true_state().height > 0.45  # on two legs
+    for _ in range(100):  # 2 s of PD balance from where the stand-up ended
+        _, _, terminated, _, info = env.step(np.zeros(8))
+        assert not terminated
+    assert info["height"] > 0.45 and abs(info["pitch_error"]) < 0.1
+
+
+def test_graceful_stop_fades_the_gait_residual_and_pd_to_the_stance():
+    env = BipedalWalkEnv(gait="sine", theta=SINE)  # the paper's additive residual
+    env.reset(seed=0)
+    for _ in range(50):  # walk 1 s under a residual the stop must drop
+        _, _, terminated, _, _ = env.step(np.full(8, 0.1, np.float32))
+        assert not terminated
+    stance = env.controller.stance_targets()
+    walking, residuals, sent = [], [], []
+    controller_step = env.controller.step
+
+    def spy(state, n_ticks, front_residual=None, hind_offset=None, front_target=None):
+        residuals.append((front_residual, front_target, np.abs(hind_offset).max()))
+        targets = controller_step(state, n_ticks, front_residual, hind_offset, front_target)
+        walking.append(targets[-1].copy())  # what pi_theta' (gait and PD) asks this stop step
+        return targets
+
+    env.controller.step = spy
+    last = env.graceful_stop(seconds=1.0, on_step=lambda: sent.append(env.sim.held_targets().copy()))
+    n = len(sent)
+    assert n == len(walking) == 50  # 1 s at 50 Hz, on_step after each
+    assert all(r == (None, None, 0.0) for r in residuals)  # the residual is off
+    for k in range(n):  # linear fade (weight 1 - (k + 1) / n) of everything walking adds to the stance
+        weight = 1.0 - (k + 1) / n
+        np.testing.assert_allclose(sent[k], stance + weight * (walking[k] - stance), atol=1e-12)
+    assert np.abs(walking[0] - stance).max() > 0.05  # there was something to fade
+    assert last.shape == (12,)
+    np.testing.assert_allclose(last, stance, atol=1e-12)
+    state = env.robot.true_state()
+    assert state.height > 0.5 and not env.has_fallen(state)  # still up, ready for the transition down
+    with pytest.raises(ValueError, match="seconds"):
+        env.graceful_stop(seconds=0.0)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("residual_form", "sideways"), ("reset_mode", "teleport"), ("residual_scale", -0.1), ("max_steps", 0),
+    ("settle_ticks", (5, 2)), ("pitch_limit", 0.0), ("policy_dt", -0.02), ("hind_offset_limit", 0.0),
+    ("hind_action_gain", 0.0), ("gait", "hop"), ("theta", (0.0,) * 6), ("profile", "windy"),
+])
+def test_config_refuses_a_bad_value_naming_its_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        BipedalWalkConfig(**{field: value})
 
 
 def test_rgb_array_render():

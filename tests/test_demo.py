@@ -46,3 +46,32 @@ def test_cli_demo_refuses_bad_arguments(capsys, tmp_path):
     assert main(["demo", "--walk-seconds", "-1"]) == 2
     err = capsys.readouterr().err
     assert all(line.startswith("arrl: error:") for line in err.strip().splitlines())
+
+
+def test_cli_demo_walks_with_a_trained_run(tmp_path, capsys, monkeypatch):
+    """The main job's path: ``arrl train``'s run folder, then ``arrl demo --policy RUN``."""
+    from arrl.cli.main import main
+    from arrl.envs import episodes
+    from arrl.learning.config import TrainConfig
+    from arrl.learning.trainer import Trainer
+
+    run = tmp_path / "run"
+    Trainer(TrainConfig(agent="td3", optimiser="cmaes", gait="sine", steps=120, eval_every=60, checkpoint_every=60,
+                        eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=30,
+                        video_seconds=0, rl={"learning_starts": 60, "batch_size": 16, "net_arch": (8, 8)},
+                        env_kwargs={"max_steps": 60}), run, show_progress=False).run()
+    observations = []
+    sb3_policy = episodes.sb3_policy
+
+    def watched(model, **kwargs):  # the run's agent, counting the observations it acts on
+        act = sb3_policy(model, **kwargs)
+        return lambda obs: observations.append(obs) or act(obs)
+
+    monkeypatch.setattr(episodes, "sb3_policy", watched)
+    code = main(["demo", "--policy", str(run), "--walk-seconds", "1", "--json"])
+    result = json.loads(capsys.readouterr().out)
+    print({name: phase["success"] for name, phase in result["phases"].items()})
+    assert result["walker"] == {"source": str(run), "family": "arrl", "gait": "sine"}
+    assert list(result["phases"]) == list(MODES) and result["phases"]["walk"]["seconds"] == pytest.approx(1.0)
+    assert len(observations) == 50 and all(obs.shape == (14,) for obs in observations)  # it drove every walk step
+    assert code == 0 and result["success"]

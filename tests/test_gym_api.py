@@ -1,5 +1,6 @@
 """The env as a user's own script sees it: registered by ``import arrl``, usable by any SB3 agent."""
 
+import os
 import subprocess
 import sys
 
@@ -22,3 +23,12 @@ assert flat == info["reward_terms"] and abs(sum(flat.values()) - reward) < 1e-9,
 def test_import_arrl_registers_the_env_and_an_sb3_script_trains_on_it():
     done = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_egl_is_the_default_only_without_a_display():
+    probe = "import os, arrl; print(os.environ.get('MUJOCO_GL'))"
+    base = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    headless = subprocess.run([sys.executable, "-c", probe], env=base, capture_output=True, text=True, timeout=120)
+    desktop = subprocess.run([sys.executable, "-c", probe], env={**base, "DISPLAY": ":0"}, capture_output=True,
+                             text=True, timeout=120)
+    assert headless.stdout.strip() == "egl" and desktop.stdout.strip() == "None"

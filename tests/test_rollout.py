@@ -106,12 +106,21 @@ def test_rollout_video_is_written(tmp_path):
 
 
 def test_gait_search_improves_on_nothing_and_is_deterministic():
-    config = GaitSearchConfig(gait="sine", budget=4, seed=3, finalists=2, verify_episodes=1,
+    config = GaitSearchConfig(gait="sine", budget=4, seed=0, finalists=2, verify_episodes=1,
                               env_kwargs={"max_steps": 50})
     first, second = run_gait_search(config), run_gait_search(config)
     assert first["theta"] == second["theta"] and first["best_fitness"] == second["best_fitness"]
     assert first["best_fitness"] == min(h["fitness"] for h in first["history"])
-    assert first["candidates"] == 4 and first["rollout"]["episodes"] == 1 and first["finalist_rank"] in (0, 1)
+    assert first["candidates"] == 4 and first["rollout"]["episodes"] == 1
+    # the 2 best candidates, each run once from every reset settle: the one that never fell with the
+    # best return wins; with this seed that is the runner-up of the search, not its best
+    ranked = sorted(first["history"], key=lambda h: h["fitness"])[:2]
+    sweeps = [run_rollout(RolloutConfig(gait="sine", theta=tuple(h["theta"].values()), settle_sweep=True, seed=0,
+                                        env_kwargs={"max_steps": 50})) for h in ranked]
+    assert [s["falls"] for s in sweeps] == [0, 0] and sweeps[1]["mean_return"] > sweeps[0]["mean_return"]
+    assert first["finalist_rank"] == 1 and first["theta"] == ranked[1]["theta"]
+    assert first["settle_sweep"]["mean_return"] == pytest.approx(sweeps[1]["mean_return"])
+    assert first["fitness"] == ranked[1]["fitness"] > first["best_fitness"]
 
 
 def test_gait_search_cli_writes_a_params_file_with_its_command(tmp_path, capsys):

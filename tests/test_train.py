@@ -1,4 +1,5 @@
-"""The trainer: every family end to end on tiny budgets, Algorithm 1's bookkeeping, determinism, resume."""
+"""The trainer: every family end to end on tiny budgets, Algorithm 1's bookkeeping, determinism, resume
+(TensorBoard included), config validation, and the report of ``arrl train`` (learning curve, best.mp4)."""
 
 import csv
 import json
@@ -265,6 +266,28 @@ def test_invalid_configurations_are_refused():
     assert resolve_config("paper").steps == 3_000_000
 
 
+@pytest.mark.parametrize("field, value", [
+    ("steps", 0), ("episodes_per_update", 0), ("bb_warmstart_episodes_per_update", 0), ("eval_every", 0),
+    ("eval_episodes", 0), ("checkpoint_every", -1), ("n_envs", 0), ("checkpoint_minutes", 0.0),
+    ("optimiser_warmup_episodes", -1), ("bb_warmstart_episodes", -1), ("bb_warmstart_finalists", -1),
+    ("video_seconds", -1.0), ("residual_scale", -0.2), ("optimiser_sigma", 0.0), ("optimiser_budget", 0),
+    ("optimiser_restarts", 0), ("residual_form", "sideways"), ("profile", "windy"), ("eval_profile", "windy"),
+    ("bb_warmstart_profile", "windy"),
+])
+def test_a_bad_value_is_refused_naming_its_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        TrainConfig(**{field: value})
+
+
+@pytest.mark.parametrize("field, value", [
+    ("batch_size", 0), ("buffer_size", -1), ("n_steps", 0), ("n_epochs", 0), ("train_freq", 0), ("gamma", 1.5),
+    ("tau", 0.0), ("learning_rate", -1e-3), ("learning_starts", -1), ("net_arch", (64, 0)), ("ent_coef", -0.1),
+])
+def test_a_bad_rl_value_is_refused_naming_its_field(field, value):
+    with pytest.raises(ValueError, match=f"rl.{field}"):
+        TrainConfig(rl={field: value})
+
+
 def test_cli_refuses_bad_combinations_before_starting(tmp_path, capsys):
     from arrl.cli.main import main
 
@@ -419,3 +442,93 @@ def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path,
     for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
         assert deterministic_columns(read(tmp_path / "killed" / name)) == \
             deterministic_columns(read(tmp_path / "straight" / name)), name
+
+
+def _scalars(tb: Path) -> dict:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(tb))  # honours the SessionLog.START purge a resumed writer records
+    events.Reload()
+    return {tag: [(e.step, e.value) for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}
+
+
+def test_resume_purges_the_tensorboard_events_past_the_checkpoint(tmp_path, monkeypatch):
+    config = tiny(agent="none", optimiser="cmaes", steps=360, eval_every=120, checkpoint_every=120)
+    Trainer(config, tmp_path / "straight", show_progress=False).run()
+    original, calls = Trainer.checkpoint, []
+
+    def stop_instead_of_the_third_checkpoint(self):  # a run killed with events past its last checkpoint
+        calls.append(self.counters.env_steps)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(Trainer, "checkpoint", stop_instead_of_the_third_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        Trainer(config, tmp_path / "killed", show_progress=False).run()
+    monkeypatch.setattr(Trainer, "checkpoint", original)
+    stopped = _scalars(tmp_path / "killed" / "tb")
+    latest = (tmp_path / "killed" / "checkpoints" / "latest").read_text().strip()
+    checkpoint_step = int(latest.split("-")[1])
+    assert max(s for points in stopped.values() for s, _ in points) > checkpoint_step  # events to purge
+    Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
+    resumed, straight = _scalars(tmp_path / "killed" / "tb"), _scalars(tmp_path / "straight" / "tb")
+    assert set(resumed) == set(straight)
+    for tag, points in resumed.items():
+        steps = [s for s, _ in points]
+        assert steps == [s for s, _ in straight[tag]], tag  # each event once: none doubled, none lost
+        if not tag.startswith("speed/"):  # wall-time figures differ; the rest is the same trajectory
+            assert [v for _, v in points] == [v for _, v in straight[tag]], tag
+
+
+SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # a walking Sine theta' (found by CMA)
+
+
+def _frames(video: Path) -> np.ndarray:
+    import imageio.v2 as iio
+
+    with iio.get_reader(video) as reader:
+        return np.array([frame for frame in reader])
+
+
+def test_record_video_renders_one_episode_at_its_pace(tmp_path):
+    from arrl.envs.bipedal import BipedalWalkEnv
+    from arrl.experiments.training import record_video
+
+    env = BipedalWalkEnv(gait="sine", theta=SINE, max_steps=12)
+    result = record_video(env, None, tmp_path / "walk.mp4", seconds=0.24, seed=0, fps=25)
+    frames = _frames(tmp_path / "walk.mp4")  # software GL here: each frame costs about 0.25 s
+    assert result["episodes"] == 1 and result["falls"] == 0 and result["steps"] == [12]
+    assert len(frames) == 6  # 0.24 s at 25 fps: every second 50 Hz step, played back in real time
+    assert frames.std() > 0 and np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.5  # the robot, moving
+
+
+def test_record_video_lasts_the_seconds_asked_for(tmp_path):
+    from arrl.envs.bipedal import BipedalWalkEnv
+    from arrl.experiments.training import record_video
+
+    env = BipedalWalkEnv(gait="sine", theta=SINE, max_steps=12)
+    record_video(env, None, tmp_path / "walk.mp4", seconds=0.08, seed=0, fps=25)
+    assert len(_frames(tmp_path / "walk.mp4")) == 2  # 0.08 s at 25 fps, of a 0.24 s episode
+
+
+def test_train_and_report_films_the_best_policy(tmp_path, monkeypatch):
+    from arrl.controllers.base_controller import THETA_NAMES
+    from arrl.experiments import policy as policy_module
+    from arrl.experiments.training import train_and_report
+
+    loaded = []
+    load_best = policy_module.load_best
+    monkeypatch.setattr(policy_module, "load_best", lambda *a, **k: loaded.append(load_best(*a, **k)) or loaded[-1])
+    run = tmp_path / "run"
+    summary = train_and_report(tiny(agent="td3", optimiser="cmaes", steps=80, eval_every=40, checkpoint_every=40,
+                                    video_seconds=0.4, env_kwargs={"max_steps": 20}, rl={"learning_starts": 20}),
+                               run, show_progress=False)
+    assert "video_error" not in summary and summary["video"] == str(run / "best.mp4")
+    assert Path(summary["learning_curve"]).stat().st_size > 10_000
+    (config, env, policy), = loaded  # the run's best theta' and agent, on the nominal robot
+    assert policy is not None and env.unwrapped.config.profile == "nominal"
+    saved = json.loads((run / "best" / "theta.json").read_text())["theta"]
+    np.testing.assert_allclose(env.unwrapped.theta, [saved[n] for n in THETA_NAMES])
+    frames = _frames(run / "best.mp4")
+    assert 7 <= len(frames) <= 13 and frames.std() > 0  # one 20-step (0.4 s) episode at 30 fps

@@ -7,7 +7,12 @@ import sys
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, with_limit, writable_path
 
-GAIT_CHOICES = ("line", "sine", "rose", "triangle", "none")
+from arrl.controllers.gaits import GAITS
+from arrl.experiments.gait_search import FITNESSES, GaitSearchConfig
+from arrl.learning.optimisers import OPTIMISERS
+
+GAIT_CHOICES = (*GAITS, "none")  # "none": the base controller's balance alone, no gait
+SEARCH = GaitSearchConfig()  # the defaults of `arrl gait-search`
 
 
 def register(subparsers) -> None:
@@ -35,20 +40,20 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("gait-search", help="black-box search of theta' for one gait, zero residual")
     p.add_argument("--gait", choices=GAIT_CHOICES[:-1], required=True)
-    p.add_argument("--budget", type=bounded(limits.SEARCH_BUDGET), default=150,
+    p.add_argument("--budget", type=bounded(limits.SEARCH_BUDGET), default=SEARCH.budget,
                    help=with_limit("candidates (episodes each)", limits.SEARCH_BUDGET))
-    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
-    p.add_argument("--optimiser", choices=("cmaes", "tbpsa", "bo"), default="cmaes")
-    p.add_argument("--fitness", choices=("return", "distance"), default="return")
-    p.add_argument("--fall-penalty", type=bounded(limits.FALL_PENALTY), default=500.0,
+    p.add_argument("--seed", type=bounded(limits.SEED), default=SEARCH.seed, help=with_limit("seed", limits.SEED))
+    p.add_argument("--optimiser", choices=tuple(OPTIMISERS), default=SEARCH.optimiser)
+    p.add_argument("--fitness", choices=FITNESSES, default=SEARCH.fitness)
+    p.add_argument("--fall-penalty", type=bounded(limits.FALL_PENALTY), default=SEARCH.fall_penalty,
                    help=with_limit("fitness penalty of a fall", limits.FALL_PENALTY))
-    p.add_argument("--episodes-per-candidate", type=bounded(limits.EPISODES), default=2,
+    p.add_argument("--episodes-per-candidate", type=bounded(limits.EPISODES), default=SEARCH.episodes_per_candidate,
                    help=with_limit("episodes per candidate, reset settles spread over the range", limits.EPISODES))
-    p.add_argument("--sigma", type=bounded(limits.SEARCH_SIGMA), default=0.2,
+    p.add_argument("--sigma", type=bounded(limits.SEARCH_SIGMA), default=SEARCH.sigma,
                    help=with_limit("initial step in the unit cube of the ranges", limits.SEARCH_SIGMA))
-    p.add_argument("--finalists", type=bounded(limits.EPISODES), default=5,
+    p.add_argument("--finalists", type=bounded(limits.EPISODES), default=SEARCH.finalists,
                    help=with_limit("best candidates run again from every reset", limits.EPISODES))
-    p.add_argument("--verify-episodes", type=bounded(limits.EPISODES), default=5,
+    p.add_argument("--verify-episodes", type=bounded(limits.EPISODES), default=SEARCH.verify_episodes,
                    help=with_limit("rollout episodes of the chosen theta'", limits.EPISODES))
     p.add_argument("--from", dest="start", help="parameter file whose theta' is the first candidate")
     p.add_argument("--out", required=True, help="output parameter file (JSON)")

@@ -40,12 +40,12 @@ def cmd_model(args) -> int:
 
 def cmd_render(args) -> int:
     out = writable_path(args.out, (".png",))
-    from arrl.robot.poses import biped_stance, quadruped_stance
+    from arrl.robot.poses import stance
     from arrl.sim.render import Renderer, save_png
     from arrl.sim.simulator import Simulator
 
     sim = Simulator()
-    pose = {"quadruped": quadruped_stance, "biped": biped_stance}[args.pose]()
+    pose = stance(args.pose)
     sim.reset(pose.q, pose.base_pos, pose.base_quat)
     with Renderer(sim.model, args.width, args.height) as renderer:
         save_png(renderer.frame(sim.data), out)

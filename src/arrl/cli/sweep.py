@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from arrl.cli.common import CliError, emit, positive_int
+from arrl.learning.config import PRESETS
 
 
 def _folder(value: str, what: str, must_exist: bool = False) -> Path:
@@ -26,7 +27,7 @@ def register(subparsers) -> None:
     p.add_argument("grid", metavar="paper|FILE.toml",
                    help="'paper': the paper's 38 methods (section IV); or a TOML file (docs/experiments.md)")
     p.add_argument("--out", required=True, help="sweep folder")
-    p.add_argument("--preset", choices=("quick", "paper"), help="base settings of every trial (default: the "
+    p.add_argument("--preset", choices=tuple(PRESETS), help="base settings of every trial (default: the "
                                                                "file's, else paper)")
     p.add_argument("--steps", type=positive_int, help="env steps of every trial (t_max; default: the preset's)")
     p.add_argument("--seeds", type=positive_int, help="trials per method: seeds 0..K-1 (default: the file's, else 3)")

@@ -6,6 +6,11 @@ import json
 from pathlib import Path
 
 from arrl import limits
+from arrl.controllers.gaits import GAITS
+from arrl.envs.bipedal import RESIDUAL_FORMS
+from arrl.learning.agents import AGENTS
+from arrl.learning.config import PRESETS
+from arrl.learning.optimisers import OPTIMISERS
 from arrl.cli.common import CliError, bounded, emit, with_limit
 
 
@@ -15,14 +20,14 @@ def register(subparsers) -> None:
         description="Without arguments: the quick preset (ARRL, PPO + CMA, Rose, additive residual, "
                     "trained on randomised:0.1; about 30 min on 2 cores).",
     )
-    p.add_argument("--preset", choices=("quick", "paper"), help="base settings (default quick)")
-    p.add_argument("--agent", help="td3 | sac | ppo | none | module:Class (any SB3-API agent)")
-    p.add_argument("--optimiser", help="cmaes | tbpsa | bo | none")
-    p.add_argument("--gait", help="line | sine | rose | triangle")
+    p.add_argument("--preset", choices=tuple(PRESETS), help="base settings (default quick)")
+    p.add_argument("--agent", help=f"{' | '.join(AGENTS)} | none | module:Class (any SB3-API agent)")
+    p.add_argument("--optimiser", choices=(*OPTIMISERS, "none"))
+    p.add_argument("--gait", choices=GAITS)
     p.add_argument("--steps", type=bounded(limits.TRAIN_STEPS),
                    help=with_limit("env steps of the main phase (t_max); with --resume: may only grow", limits.TRAIN_STEPS))
     p.add_argument("--seed", type=bounded(limits.SEED), help=with_limit("seed of everything (default 0)", limits.SEED))
-    p.add_argument("--residual-form", choices=("additive", "integrated"),
+    p.add_argument("--residual-form", choices=RESIDUAL_FORMS,
                    help="additive: the paper's a' = pi + pi_theta'; integrated: the original code's hind offsets")
     p.add_argument("--profile", help="reality-gap profile of the training envs (nominal, randomised:R, ...)")
     p.add_argument("--eval-profile", help="profile of the evaluations that pick the best policy")

@@ -32,25 +32,18 @@ from arrl.robot.poses import BIPED_FRONT_LEG, BIPED_KNEE, DEFAULT_K
 
 __all__ = [
     "GAITS", "THETA_NAMES", "STATE_JOINTS", "BaseController", "BaseControllerConfig",
-    "theta_bounds", "gait_shape", "as_theta", "theta_dict", "random_theta", "front_knee_from_hip",
+    "theta_bounds", "gait_shape", "as_theta", "theta_dict", "mid_theta", "random_theta", "front_knee_from_hip",
 ]
 
+# theta' and its units: A_over_omega, A per omega in the original's units (A = A_over_omega * omega / 500);
+# omega, rad/s (half period pi / omega); Kpp, Kdp, rad of front-hip increment per policy step per rad
+# of pitch error, per rad/s of pitch rate; Kpy, Kdy, the same of front abduction for yaw; dx, m of step length
 THETA_NAMES = ("A_over_omega", "omega", "Kpp", "Kdp", "Kpy", "Kdy", "dx")
-THETA_UNITS = {
-    "A_over_omega": "A per omega in the original's units: A / (rad per 2 ms tick); A = A_over_omega * omega / 500",
-    "omega": "rad/s, gait frequency; half period T = pi / omega",
-    "Kpp": "rad of front-hip increment per rad of pitch error, per policy step",
-    "Kdp": "rad of front-hip increment per rad/s of pitch rate, per policy step",
-    "Kpy": "rad of front-abduction increment per rad of yaw, per policy step",
-    "Kdy": "rad of front-abduction increment per rad/s of yaw rate, per policy step",
-    "dx": "m, step length along the floor",
-}
 # The eight joints of the state and the action, in the paper's order.
 STATE_JOINTS = ("FR_abad", "FL_abad", "FR_hip", "FL_hip", "RR_hip", "RL_hip", "RR_knee", "RL_knee")
 STATE_JOINT_INDEX = np.array([JOINT_NAMES.index(name) for name in STATE_JOINTS])
 FRONT_INDEX = STATE_JOINT_INDEX[:4]  # FR_abad, FL_abad, FR_hip, FL_hip
 FRONT_KNEE_INDEX = np.array([JOINT_NAMES.index("FR_knee"), JOINT_NAMES.index("FL_knee")])
-HIND_ABAD_INDEX = np.array([JOINT_NAMES.index("RR_abad"), JOINT_NAMES.index("RL_abad")])
 HIND_INDEX = np.array([JOINT_NAMES.index(n) for n in ("RR_hip", "RR_knee", "RL_hip", "RL_knee")])  # gait columns
 _HIND_STATE_TO_GAIT = np.array([0, 2, 1, 3])  # (RR_hip, RL_hip, RR_knee, RL_knee) -> gait columns
 
@@ -118,6 +111,12 @@ def as_theta(theta, gait: str | None = None) -> np.ndarray:
 
 def theta_dict(theta) -> dict[str, float]:
     return {name: float(v) for name, v in zip(THETA_NAMES, np.asarray(theta, float))}
+
+
+def mid_theta(gait: str | None) -> np.ndarray:
+    """theta' in the middle of its range: the default where none is given."""
+    low, high = theta_bounds(gait)
+    return (low + high) / 2
 
 
 def random_theta(gait: str | None, rng: np.random.Generator) -> np.ndarray:
@@ -196,7 +195,7 @@ class BaseController:
         self._front_rest = np.array([config.front_abad, config.front_abad, config.front_hip, config.front_hip])
         self._abd_sign = np.array([1.0, -1.0 if config.abduction_mirrored else 1.0])
         self._gait = GaitGenerator(self.gait, self.geometry, dt, config.omega_min) if self.gait else None
-        self._theta = as_theta(theta_bounds(self.gait)[0] if theta is None else theta, self.gait)
+        self._theta = as_theta(mid_theta(self.gait) if theta is None else theta, self.gait)
         self._hind_low, self._hind_high = self._low[HIND_INDEX], self._high[HIND_INDEX]
         self._hind_stance = np.array([self.geometry.hip, self.geometry.knee, self.geometry.hip, self.geometry.knee])
         self._row = np.zeros(len(JOINT_NAMES))  # hind abductions hold 0

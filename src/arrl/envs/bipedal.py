@@ -38,7 +38,7 @@ from arrl.controllers.base_controller import (
     BaseController,
     BaseControllerConfig,
     as_theta,
-    theta_bounds,
+    mid_theta,
 )
 from arrl.controllers.gaits import check_gait
 from arrl.envs import EPISODE_STEPS
@@ -140,12 +140,7 @@ class BipedalWalkEnv(gym.Env):
         self.gait = config.gait if config.base_controller else None
         self.base_controller_on = config.base_controller
         self.residual_scale = config.effective_residual_scale
-        if config.theta is not None:
-            theta = as_theta(config.theta, config.gait)
-        else:
-            low, high = theta_bounds(config.gait)
-            theta = (low + high) / 2
-        self._theta = theta
+        self._theta = mid_theta(config.gait) if config.theta is None else as_theta(config.theta, config.gait)
         self.controller = BaseController(self.gait, None, config.controller, config.params, self.sim.dt)
         n_action = 6 if config.hind_hips_only else 8
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_action,), np.float32)

@@ -50,17 +50,18 @@ def run_episode(env, policy: Policy | None = None, seed: int | None = None, sett
 
 
 def run_episodes(env, policy: Policy | None, episodes: int, seed: int, settles: Sequence[int] | None = None,
-                 on_step: Callable | None = None) -> dict:
+                 on_step: Callable | None = None, max_steps: int | None = None) -> dict:
     """``episodes`` episodes from reset seeds seed, seed + 1, ..., summarised (:func:`summarise`).
 
-    ``settles``: episode i resets with ``settles[i]`` settle ticks instead of a drawn count.
+    ``settles``: episode i resets with ``settles[i]`` settle ticks instead of a drawn count;
+    ``max_steps``: each episode stops after at most this many steps (None: the env's own end).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     if settles is not None and len(settles) != episodes:
         raise ValueError(f"{episodes} episodes need {episodes} settle counts, got {len(settles)}")
-    return summarise([run_episode(env, policy, seed + i, None if settles is None else settles[i], on_step)
-                      for i in range(episodes)])
+    return summarise([run_episode(env, policy, seed + i, None if settles is None else settles[i], on_step,
+                                  max_steps=max_steps) for i in range(episodes)])
 
 
 def settle_sweep(env, policy: Policy | None, seed: int) -> dict:

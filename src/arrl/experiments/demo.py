@@ -18,7 +18,7 @@ from arrl.envs.episodes import run_episode
 from arrl.modes.transition import biped_to_quad, quad_to_biped, settle_in_stance
 
 # the shipped default: a theta' found by `arrl gait-search` (command and figures in assets/theta/README.md)
-DEFAULT_PARAMS = Path(__file__).resolve().parents[3] / "assets" / "theta" / "sine.json"
+DEFAULT_PARAMS = Path(__file__).resolve().parents[1] / "assets" / "theta" / "sine.json"  # package data
 MODES = ("trot", "stop", "to_biped", "walk", "to_quad", "trot_on")
 
 
@@ -65,7 +65,7 @@ class _Recorder:
     """Timeline samples and (optionally) video frames of the one simulator."""
 
     def __init__(self, sim, video: str | Path | None, fps: int = 30):
-        from arrl.sim.render import VideoWriter
+        from arrl.sim.render import FrameClock, VideoWriter
 
         self.sim = sim
         self.rows: list[tuple] = []
@@ -75,8 +75,7 @@ class _Recorder:
             from arrl.sim.render import Renderer
 
             self._renderer = Renderer(sim.model)
-        self._frame_dt = 1.0 / fps
-        self._next_frame = 0.0
+        self._frames = FrameClock(1.0 / fps)
         self.mode = MODES[0]
 
     def sample(self, _sim=None) -> None:
@@ -85,9 +84,8 @@ class _Recorder:
         nose = state.base_rot[:, 0]
         tilt = float(np.arctan2(nose[2], np.hypot(nose[0], nose[1])))  # nose-up pitch, any heading
         self.rows.append((state.time, MODES.index(self.mode), state.height, tilt, float(state.base_pos[0])))
-        if self._renderer is not None and state.time >= self._next_frame:
+        if self._renderer is not None and self._frames.due(state.time):
             self.video.append(self._renderer.frame(self.sim.data))
-            self._next_frame += self._frame_dt
 
     def close(self) -> None:
         self.video.close()
@@ -106,7 +104,7 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
     chunk = sim.ticks(config.sample_seconds)
     try:
         # 1. trot ~1 m, 2. stop
-        settle_in_stance(sim, "quad", rng, config.perturbation)
+        settle_in_stance(sim, "quadruped", rng, config.perturbation)
         x0 = float(sim.state().base_pos[0])
         mpc = ConvexMPCLocomotion(sim)
         mpc.set_command(config.trot_speed)

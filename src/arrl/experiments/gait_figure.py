@@ -6,14 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.controllers.base_controller import gait_shape, theta_bounds, theta_dict
+from arrl.controllers.base_controller import gait_shape, mid_theta, theta_dict
 from arrl.controllers.gaits import GAITS, GaitGeometry, foot_path
-
-
-def reference_theta(gait: str) -> np.ndarray:
-    """The middle of the gait's theta' ranges: the figure's reference."""
-    low, high = theta_bounds(gait)
-    return (low + high) / 2
 
 
 def plot_gaits(out: str | Path, thetas: dict[str, np.ndarray] | None = None, samples: int = 400) -> dict:
@@ -27,7 +21,7 @@ def plot_gaits(out: str | Path, thetas: dict[str, np.ndarray] | None = None, sam
     figure, axes = plt.subplots(2, 2, figsize=(9, 6.5), constrained_layout=True)
     drawn = {}
     for ax, gait in zip(axes.flat, GAITS):
-        theta = (thetas or {}).get(gait, reference_theta(gait))
+        theta = (thetas or {}).get(gait, mid_theta(gait))  # the figure's reference: mid-range
         shape = gait_shape(gait, theta)
         tau = np.linspace(0.0, 2 * shape.half_period, samples, endpoint=False)
         path = (foot_path(gait, tau, shape, geometry) - geometry.origin) * 100  # cm from the stance foot

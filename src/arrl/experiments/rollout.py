@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.controllers.base_controller import as_theta, random_theta, theta_bounds, theta_dict
+from arrl.controllers.base_controller import as_theta, mid_theta, random_theta, theta_dict
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkEnv
 from arrl.envs.episodes import run_episode, summarise
@@ -86,22 +86,22 @@ class RolloutConfig:
             return random_theta(self.gait, np.random.default_rng(self.seed))
         if self.theta is not None:
             return as_theta(self.theta, self.gait)
-        low, high = theta_bounds(self.gait)
-        return (low + high) / 2
+        return mid_theta(self.gait)
 
 
 class _FirstEpisodeFilm:
     """Films the first episode at about 25 frames per simulated second."""
 
     def __init__(self, path: str, env):
-        from arrl.sim.render import Renderer, VideoWriter
+        from arrl.sim.render import FrameClock, Renderer, VideoWriter
 
         self.every = max(1, round(env.metadata["render_fps"] / 25))
+        self._frames = FrameClock(self.every, start=self.every)  # in env steps, counted from 1
         self._renderer = Renderer(env.sim.model)
         self._writer = VideoWriter(path, fps=round(env.metadata["render_fps"] / self.every))
 
     def __call__(self, env, info) -> None:
-        if info["steps"] % self.every == 0:
+        if self._frames.due(info["steps"]):
             self._writer.append(self._renderer.frame(env.sim.data))
 
     def close(self) -> None:

@@ -8,10 +8,9 @@ import numpy as np
 
 from arrl import limits
 from arrl.robot.params import JOINT_NAMES
-from arrl.robot.poses import biped_stance, quadruped_stance
+from arrl.robot.poses import STANCES, stance
 from arrl.sim.simulator import Simulator
-
-STANCES = {"quadruped": quadruped_stance, "biped": biped_stance}
+from arrl.sim.stance import settle_in_stance
 
 
 @dataclass(frozen=True)
@@ -34,11 +33,8 @@ class StandConfig:
 def run_stand(config: StandConfig = StandConfig(), sim: Simulator | None = None) -> dict:
     """Settle into the stance from a perturbed start and hold it; report how well it held."""
     sim = sim or Simulator()
-    pose = STANCES[config.mode](params=sim.params)
-    rng = np.random.default_rng(config.seed)
-    q0 = pose.q + rng.uniform(-config.perturbation, config.perturbation, pose.q.shape)
-    sim.reset(q0, pose.base_pos + [0.0, 0.0, config.drop], pose.base_quat)
-    sim.command(pose.q)
+    pose = stance(config.mode, sim.params)
+    settle_in_stance(sim, pose, np.random.default_rng(config.seed), config.perturbation, settle_s=0.0, drop=config.drop)
     n_ticks = sim.ticks(config.seconds)
     chunk = sim.ticks(0.02)
     max_roll = max_pitch_error = 0.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 from pathlib import Path
 
@@ -67,20 +68,22 @@ def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
 
 
 def record_video(env, policy, path: str | Path, seconds: float, seed: int = 0, fps: int = 30) -> dict:
-    """One episode of ``policy`` (None: base controller alone) rendered to MP4."""
-    from arrl.sim.render import Renderer, VideoWriter
+    """One episode of ``policy`` (None: base controller alone), its first ``seconds`` rendered to MP4."""
+    from arrl.sim.render import FrameClock, Renderer, VideoWriter
 
     sim = env.unwrapped.sim
     control_dt = env.unwrapped.ticks_per_step * sim.dt
-    every = max(int(round(1.0 / (fps * control_dt))), 1)
-    counter = {"n": 0}
-    with Renderer(sim.model) as renderer, VideoWriter(path, fps=fps) as video:
+    every = max(int(round(1.0 / (fps * control_dt))), 1)  # a frame every N env steps, from the first one
+    frames = FrameClock(every)
+    step = itertools.count()
+    # played back at the rate the frames were taken (25 fps when 30 asks for every 2nd 50 Hz step): real time
+    with Renderer(sim.model) as renderer, VideoWriter(path, fps=1.0 / (every * control_dt)) as video:
         def on_step(_env, _info):
-            if counter["n"] % every == 0:
+            if frames.due(next(step)):
                 video.append(renderer.frame(sim.data))
-            counter["n"] += 1
 
-        result = run_episodes(env, policy, 1, seed=seed, on_step=on_step)
+        result = run_episodes(env, policy, 1, seed=seed, on_step=on_step,
+                              max_steps=max(int(round(seconds / control_dt)), 1))
     return result
 
 

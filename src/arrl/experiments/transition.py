@@ -9,11 +9,12 @@ import numpy as np
 
 from arrl.controllers.base_controller import BaseController, as_theta
 from arrl.envs.bipedal import BipedalWalkConfig
-from arrl.modes.transition import TransitionConfig, biped_to_quad, quad_to_biped, settle_in_stance
+from arrl.modes.transition import TransitionConfig, biped_to_quad, on_toes_and_sticks, quad_to_biped, settle_in_stance
+from arrl.sim.render import FrameClock, Renderer, VideoWriter
 from arrl.sim.simulator import Simulator
 
 TARGETS = ("biped", "quad")
-START_STANCE = {"biped": "quad", "quad": "biped"}
+START_STANCE = {"biped": "quadruped", "quad": "biped"}  # target -> the stance it starts from
 # theta' of the hold (THETA_NAMES order): no gait (A/omega, omega, dx = 0), front-arm PD on pitch and yaw
 HOLD_THETA = (0.0, 0.0, 0.05, 0.005, 0.05, 0.005, 0.0)
 _EPISODE = BipedalWalkConfig()  # the bipedal task's policy rate and pitch limit
@@ -58,19 +59,18 @@ def hold_biped(sim: Simulator, pitch_ref: float, seconds: float, theta=HOLD_THET
     ticks = sim.ticks(_EPISODE.policy_dt)
     state = sim.state()
     worst, fell = 0.0, False
-    next_frame = sim.time + frame_period
+    frames = FrameClock(frame_period, start=sim.time + frame_period)
     for _ in range(int(round(seconds / (ticks * sim.dt)))):
         sim.step_ctrl_sequence(sim.position_targets_to_ctrl(controller.step(state, ticks)))
         sim.check_stable()
         state = sim.state()
         worst = max(worst, abs(state.pitch - pitch_ref))
-        if on_frame is not None and sim.time >= next_frame:
+        if on_frame is not None and frames.due(sim.time):
             on_frame(sim)
-            next_frame += frame_period
         if state.fallen or not state.finite or worst > _EPISODE.pitch_limit:
             fell = True
             break
-    on_feet = bool(state.foot_contact[2:].all() and state.stick_contact.all() and not state.foot_contact[:2].any())
+    on_feet = on_toes_and_sticks(state)
     return {
         "held": bool(not fell and on_feet),
         "seconds": seconds,
@@ -83,8 +83,6 @@ def hold_biped(sim: Simulator, pitch_ref: float, seconds: float, theta=HOLD_THET
 
 def run_transition(config: TransitionRunConfig = TransitionRunConfig(), sim: Simulator | None = None) -> dict:
     """Settle in the start stance from a perturbed start, run the transition (and the hold)."""
-    from arrl.sim.render import Renderer, VideoWriter
-
     sim = sim or Simulator()
     rng = np.random.default_rng(config.seed)
     targets = settle_in_stance(sim, START_STANCE[config.to], rng, config.perturbation, config.settle_s)

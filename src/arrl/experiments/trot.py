@@ -19,9 +19,9 @@ import numpy as np
 from arrl import limits
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
 from arrl.controllers.mpc.srb import euler_zyx
-from arrl.robot.attitude import quat_from_matrix
-from arrl.robot.poses import quadruped_stance
+from arrl.sim.render import FrameClock
 from arrl.sim.simulator import Simulator
+from arrl.sim.stance import settle_in_stance
 
 SAMPLE_SECONDS = 0.02  # the run is driven and sampled in chunks of this length
 
@@ -61,14 +61,9 @@ class TrotConfig:
 
 
 def _start(sim: Simulator, config: TrotConfig) -> None:
-    pose = quadruped_stance(sim.params)
-    rng = np.random.default_rng(config.seed)
-    q0 = pose.q + rng.uniform(-config.perturbation, config.perturbation, pose.q.shape)
-    heading = rng.uniform(-np.pi, np.pi) if config.random_heading else 0.0
-    c, s = np.cos(heading), np.sin(heading)
-    quat = quat_from_matrix(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]))
-    sim.reset(q0, pose.base_pos + [0.0, 0.0, 0.005], quat)
-    sim.command(pose.q)
+    """On four legs, perturbed and (with ``random_heading``) turned by the seed; the MPC does the settling."""
+    settle_in_stance(sim, "quadruped", np.random.default_rng(config.seed), config.perturbation, settle_s=0.0,
+                     random_heading=config.random_heading)
 
 
 def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) -> dict:
@@ -84,10 +79,10 @@ def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) ->
         from arrl.sim.render import Renderer, VideoWriter
 
         renderer, writer = Renderer(sim.model), VideoWriter(Path(config.video), config.video_fps)
-    next_frame = 0.0
+    frames = FrameClock(1.0 / config.video_fps)
 
     def advance(n_chunks: int, on_sample=None) -> bool:
-        nonlocal wall, next_frame
+        nonlocal wall
         for _ in range(n_chunks):
             start = time.perf_counter()
             controller.step(chunk)
@@ -96,9 +91,8 @@ def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) ->
             state = sim.state()
             if on_sample:
                 on_sample(state)
-            if writer is not None and sim.time >= next_frame:
+            if writer is not None and frames.due(sim.time):
                 writer.append(renderer.frame(sim.data))
-                next_frame += 1.0 / config.video_fps
             if state.fallen or not state.finite:
                 return False
         return True

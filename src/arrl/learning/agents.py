@@ -53,6 +53,29 @@ class RLConfig:
     torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
     extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
 
+    def __post_init__(self):
+        for name in ("batch_size", "buffer_size", "train_freq", "gradient_steps", "policy_delay", "n_steps", "n_epochs",
+                     "torch_threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"rl.{name} must be an integer >= 1, got {value!r}")
+        for name in ("learning_starts", "actor_burnin_steps"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
+                raise ValueError(f"rl.{name} must be an integer >= 0, got {getattr(self, name)!r}")
+        for name, low, high in (("gamma", 0.0, 1.0), ("tau", 0.0, 1.0), ("gae_lambda", 0.0, 1.0)):
+            if not low < getattr(self, name) <= high:
+                raise ValueError(f"rl.{name} must be in ({low:g}, {high:g}], got {getattr(self, name)!r}")
+        for name in ("exploration_noise", "target_noise", "target_noise_clip", "sac_alpha", "residual_penalty",
+                     "clip_range", "ent_coef"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"rl.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.learning_rate is not None and not self.learning_rate > 0:
+            raise ValueError(f"rl.learning_rate must be > 0, got {self.learning_rate!r}")
+        if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
+            raise ValueError(f"rl.updates_per_env_step must be > 0, got {self.updates_per_env_step!r}")
+        if not self.net_arch or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.net_arch):
+            raise ValueError(f"rl.net_arch must be positive layer widths, got {self.net_arch!r}")
+
 
 def resolve_agent_class(name: str):
     """The agent class for a registered name or a "module:Class" path."""

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from arrl.envs import EPISODE_STEPS  # the original counts the optimiser budget in episodes (t_max / 1000 / H)
-from arrl.learning.agents import AGENTS, RLConfig
+from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig
 from arrl.learning.optimisers import OPTIMISERS
 
 # BipedalWalkEnv options that have a TrainConfig field of their own (so env_kwargs must not set them)
@@ -33,7 +33,7 @@ class TrainConfig:
     episodes_per_update: int = 10  # H: training episodes per optimiser step (pure black-box: 1)
     optimiser_warmup_episodes: int = 1000  # episodes with the initial theta' before the optimiser's first ask
     # (after a black-box warm start: episodes of the RL phase with the best theta' before it tells again)
-    optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start)
+    optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start), resolved at once
     optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
     optimiser_restarts: int = 1  # cmaes: CMA-ES runs side by side, the best continues after a third of the budget
     bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action) before RL starts
@@ -74,18 +74,28 @@ class TrainConfig:
             raise ValueError(f"env_kwargs must not set {', '.join(clash)}: they are TrainConfig fields of their own")
         from arrl.envs.bipedal import BipedalWalkConfig
 
-        BipedalWalkConfig(residual_form=self.residual_form, profile=self.profile)  # unknown names fail here
-        BipedalWalkConfig(profile=self.eval_profile)
-        if self.bb_warmstart_profile is not None:
-            BipedalWalkConfig(profile=self.bb_warmstart_profile)
+        BipedalWalkConfig(residual_form=self.residual_form)  # an unknown name fails here
+        for name in ("profile", "eval_profile", "bb_warmstart_profile"):
+            if getattr(self, name) is not None:
+                try:
+                    BipedalWalkConfig(profile=getattr(self, name))
+                except ValueError as error:
+                    raise ValueError(f"{name}: {error}") from None
         for name in ("steps", "episodes_per_update", "bb_warmstart_episodes_per_update", "eval_every",
                      "eval_episodes", "checkpoint_every", "n_envs"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.checkpoint_minutes is not None and not self.checkpoint_minutes > 0:
             raise ValueError(f"checkpoint_minutes must be > 0 or None, got {self.checkpoint_minutes}")
-        if self.optimiser_warmup_episodes < 0 or self.bb_warmstart_episodes < 0 or self.bb_warmstart_finalists < 0:
-            raise ValueError("warm-up episode and finalist counts must be >= 0")
+        for name in ("optimiser_warmup_episodes", "bb_warmstart_episodes", "bb_warmstart_finalists", "video_seconds"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not self.residual_scale >= 0:
+            raise ValueError(f"residual_scale must be >= 0, got {self.residual_scale}")
+        if not self.optimiser_sigma > 0:
+            raise ValueError(f"optimiser_sigma must be > 0, got {self.optimiser_sigma}")
+        if self.optimiser_budget is not None and self.optimiser_budget < 1:
+            raise ValueError(f"optimiser_budget must be >= 1 or None, got {self.optimiser_budget}")
         if self.family != "arrl":
             self.bb_warmstart_episodes = 0  # a black-box warm start only makes sense before ARRL
         if self.family == "bb":
@@ -93,6 +103,11 @@ class TrainConfig:
             self.optimiser_warmup_episodes = 0
         if self.family == "rl":
             self.residual_scale = 1.0  # the agent drives the joints alone
+        # config.json says everything a run used: no "null" for a value chosen later
+        if self.agent != "none" and self.rl.learning_rate is None:
+            self.rl.learning_rate = DEFAULT_LEARNING_RATE.get(self.agent, DEFAULT_LEARNING_RATE["sac"])
+        if self.optimiser != "none" and self.optimiser_budget is None:
+            self.optimiser_budget = self.resolved_budget()
 
     @property
     def family(self) -> str:

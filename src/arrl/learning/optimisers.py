@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import warnings
 
-import nevergrad as ng
 import numpy as np
 
 # our names -> nevergrad registry names (the paper's three optimisers, section III-D)
@@ -44,6 +43,8 @@ class ThetaOptimiser:
         span = self.high - self.low
         self._span = np.where(span > 0, span, 1.0)
         u0 = 0.5 * np.ones_like(self.low) if theta0 is None else self._to_unit(theta0)
+        import nevergrad as ng  # here: a second to import, and the CLI reads OPTIMISERS at start-up
+
         param = ng.p.Array(init=np.clip(u0, 0.0, 1.0), lower=0.0, upper=1.0).set_mutation(sigma=sigma)
         param.random_state = np.random.RandomState(seed)
         family = ng.optimizers.registry[OPTIMISERS[name]]

@@ -303,6 +303,20 @@ class RunLock:
                            "wait for it to finish or stop it")
         return f"took over the stale lock of PID {pid} (no longer running)"
 
+    def live_owner(self) -> int | None:
+        """The PID of a live process on this host that holds the lock (None: free, stale or foreign)."""
+        try:
+            self._stale_note()
+        except RunError:
+            try:
+                owner = json.loads(self.path.read_text())
+            except (OSError, ValueError):
+                return None
+            return int(owner["pid"]) if owner.get("host") == socket.gethostname() else None
+        except OSError:
+            return None
+        return None
+
     def release(self) -> None:
         if not self.held:
             return

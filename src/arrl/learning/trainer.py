@@ -130,7 +130,8 @@ class Trainer:
         self.optimiser_log = CsvLog(root / "optimiser.csv", ["index", "step", "episode", "fitness"] + theta_cols)
         from torch.utils.tensorboard import SummaryWriter
 
-        purge = self.counters.env_steps if self.resume else None
+        # events up to the checkpoint's step were logged before it was taken: purge only those after it
+        purge = self.counters.env_steps + 1 if self.resume else None
         self.tb = SummaryWriter(log_dir=str(self.run_dir.tb), purge_step=purge)
 
     def _fresh(self) -> None:

@@ -80,7 +80,13 @@ def _die_with_parent() -> None:
 
 
 def _worker_env(env_fn):
+    import signal
+
     _die_with_parent()
+    # Ctrl-C reaches the whole process group: the trainer checkpoints and then closes its workers;
+    # a worker must neither stop on its own nor inherit the trainer's handler (and its note)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     return EpisodeMonitor(env_fn())
 
 

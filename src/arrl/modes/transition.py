@@ -32,7 +32,6 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
-import mujoco
 import numpy as np
 
 from arrl.modes.keyframes import feet_distance, front_leg_on_floor, hind_hip_for_pitch
@@ -45,10 +44,10 @@ from arrl.robot.poses import (
     DEFAULT_K,
     QUADRUPED_STANCE_LEG,
     biped_hind_leg,
-    biped_stance,
-    quadruped_stance,
 )
+from arrl.sim.render import FrameClock
 from arrl.sim.simulator import Simulator
+from arrl.sim.stance import settle_in_stance
 
 N_JOINTS = len(JOINT_NAMES)
 Leg = tuple[float, float, float]  # (abad, hip, knee), rad
@@ -197,7 +196,8 @@ def side_up(state) -> float:
     return math.asin(max(-1.0, min(1.0, state.base_rot[2, 1])))
 
 
-def _on_toes_and_sticks(state) -> bool:
+def on_toes_and_sticks(state) -> bool:
+    """Both hind toes and both sticks on the floor, the front feet off it: standing on two legs."""
     return bool(state.foot_contact[2:].all() and state.stick_contact.all() and not state.foot_contact[:2].any())
 
 
@@ -339,7 +339,7 @@ class TransitionPlan:
         tol, target = self.config.pitch_tolerance, self.stance_pitch
 
         def check(state, _support) -> bool:
-            return _on_toes_and_sticks(state) and abs(nose_up(state) - target) < tol
+            return on_toes_and_sticks(state) and abs(nose_up(state) - target) < tol
 
         return f"on toes and sticks, |pitch - {target:.3f}| < {tol:g}", check
 
@@ -366,34 +366,10 @@ def _legs(front: Leg, hind: Leg) -> np.ndarray:
 
 
 # --- running ----------------------------------------------------------------------------
-STANCES = {"quad": quadruped_stance, "biped": biped_stance}
-
-
-def settle_in_stance(sim: Simulator, stance: str, rng: np.random.Generator | None = None,
-                     perturbation: float = 0.05, settle_s: float = 0.5, drop: float = 0.005,
-                     heading: float = 0.0) -> np.ndarray:
-    """Reset into a stance ("quad" or "biped") with every joint perturbed by U(+-perturbation) rad,
-    ``drop`` m above the floor, turned by ``heading`` rad about the vertical, and settle for
-    ``settle_s`` under the joint PD on the stance targets. Returns the stance targets (12,), held.
-    """
-    if stance not in STANCES:
-        raise ValueError(f"stance must be one of {', '.join(STANCES)}, got {stance!r}")
-    pose = STANCES[stance](params=sim.params)
-    rng = rng if rng is not None else np.random.default_rng()
-    q0 = pose.q + rng.uniform(-perturbation, perturbation, pose.q.shape)
-    turn = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
-    quat = np.empty(4)
-    mujoco.mju_mulQuat(quat, turn, pose.base_quat)
-    sim.reset(q0, pose.base_pos + [0.0, 0.0, drop], quat)
-    sim.command(pose.q)
-    sim.step(sim.ticks(settle_s))
-    return pose.q.copy()
-
-
 def stand_up(sim: Simulator, rng: np.random.Generator | None = None, config: TransitionConfig = TransitionConfig(),
              perturbation: float = 0.05, on_frame: Callable[[Simulator], None] | None = None) -> TransitionResult:
     """A bipedal episode's start the long way: settle on four legs from a perturbed start, stand up."""
-    targets = settle_in_stance(sim, "quad", rng, perturbation)
+    targets = settle_in_stance(sim, "quadruped", rng, perturbation)
     return quad_to_biped(sim, config, targets, on_frame)
 
 
@@ -434,15 +410,13 @@ def _run(sim: Simulator, plan: TransitionPlan, target: str, phases: list[_Phase]
                   sim.options.default_kd if config.kd is None else config.kd)
     support = SupportPolygon(sim)
     t0 = sim.time
-    frame_ticks = config.frame_period / sim.dt
-    next_frame = 0.0  # in ticks since t0
+    frames = FrameClock(config.frame_period / sim.dt, tolerance=1e-9)  # in ticks since t0
     tick = 0
     reports: list[PhaseReport] = []
     fell = False
     last = phases[0].targets[0]
-    if on_frame is not None:
+    if on_frame is not None and frames.due(tick):
         on_frame(sim)
-        next_frame += frame_ticks
     for phase in phases:
         start = sim.time
         ctrl = sim.position_targets_to_ctrl(phase.targets)
@@ -452,7 +426,7 @@ def _run(sim: Simulator, plan: TransitionPlan, target: str, phases: list[_Phase]
             # step to the next sample tick or frame time, whichever comes first
             j = min(n, i + config.sample_ticks - tick % config.sample_ticks)
             if on_frame is not None:
-                j = min(j, i + max(1, math.ceil(next_frame - tick - 1e-9)))
+                j = min(j, i + max(1, math.ceil(frames.until(tick) - 1e-9)))
             sim.step_ctrl_sequence(ctrl[i:j])
             tick += j - i
             i = j
@@ -462,9 +436,8 @@ def _run(sim: Simulator, plan: TransitionPlan, target: str, phases: list[_Phase]
                 if state.fallen or not state.finite:
                     fell = True
                     break
-            if on_frame is not None and tick >= next_frame - 1e-9:
+            if on_frame is not None and frames.due(tick):
                 on_frame(sim)
-                next_frame += frame_ticks
         last = phase.targets[max(i, 1) - 1]
         state = sim.state()
         met = (not fell) and phase.check(state, support)

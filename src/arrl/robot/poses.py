@@ -51,3 +51,15 @@ def biped_stance(k: float = DEFAULT_K, knee: float = BIPED_KNEE, params: RobotPa
     hip, knee, pitch = biped_hind_leg(k, knee, params)
     q = np.concatenate([BIPED_FRONT_LEG, BIPED_FRONT_LEG, (0.0, hip, knee), (0.0, hip, knee)])
     return _on_floor(q.astype(float), pitch, ("RR", "RL"), params)
+
+
+STANCES = {"quadruped": quadruped_stance, "biped": biped_stance}  # the stances by name
+STANCE_ALIASES = {"quad": "quadruped"}  # older spellings, still accepted
+
+
+def stance(name: str, params: RobotParams = MINI_CHEETAH) -> Pose:
+    """The stance called ``name`` (a key of :data:`STANCES`, or an alias) for the robot ``params``."""
+    key = STANCE_ALIASES.get(name, name)
+    if key not in STANCES:
+        raise ValueError(f"unknown stance {name!r}; choose from {', '.join(STANCES)}")
+    return STANCES[key](params=params)

@@ -109,6 +109,27 @@ def save_png(image: np.ndarray, path: str | Path) -> Path:
     return path
 
 
+class FrameClock:
+    """Says when a video frame is due: at ``start``, then every ``period`` after it, in whatever unit
+    the caller counts (simulated seconds, physics ticks, env steps)."""
+
+    def __init__(self, period: float, start: float = 0.0, tolerance: float = 0.0):
+        self.period = period
+        self.next = start  # when the next frame is due
+        self.tolerance = tolerance  # a frame this close before its time counts as due (float ticks)
+
+    def due(self, now: float) -> bool:
+        """Whether a frame is due at ``now``; saying so moves the clock on by one period."""
+        if now < self.next - self.tolerance:
+            return False
+        self.next += self.period
+        return True
+
+    def until(self, now: float) -> float:
+        """How long from ``now`` until the next frame is due."""
+        return self.next - now
+
+
 class VideoWriter:
     """MP4 writer (imageio-ffmpeg) that takes frames at a fixed rate; a no-op without a path."""
 

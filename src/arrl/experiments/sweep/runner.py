@@ -39,11 +39,12 @@ from pathlib import Path
 from typing import Callable
 
 from arrl.experiments.sweep.grid import SweepSpec, Trial
-from arrl.learning.rundir import atomic_write_json
+from arrl.learning.rundir import RunLock, atomic_write_json
 
 MANIFEST = "sweep.json"
 ATTEMPTS_PER_RUN = 2  # a failing trial is tried once more in the same sweep
 STOP_GRACE_S = 30.0  # after SIGINT, how long a trial may take to stop before it is killed
+WRITER_WAIT_S = 60.0  # how long an attempt waits for a trial's previous process to let go of its run folder
 ERROR_LINES = 6  # lines of a failed attempt's output kept in the manifest
 # thread pools of numpy / BLAS / OpenMP (torch's intra-op threads follow OMP_NUM_THREADS and
 # RLConfig.torch_threads): capped per trial, so W trials do not oversubscribe the cores
@@ -131,6 +132,10 @@ def execute(argv: list[str], env: dict, log: str, should_stop: Callable[[], bool
     cancel) or ``should_stop()`` stops the trial."""
     log_path = Path(log)
     log_path.parent.mkdir(parents=True, exist_ok=True)
+    if "--out" in argv:  # a killed sweep's trial may still be stopping: let it go before resuming it
+        lock, deadline = RunLock(argv[argv.index("--out") + 1]), time.monotonic() + WRITER_WAIT_S
+        while lock.path.exists() and lock.live_owner() is not None and time.monotonic() < deadline:
+            time.sleep(0.2)
     start = time.perf_counter()
     interrupted = False
     with open(log_path, "ab") as out:
