@@ -279,6 +279,12 @@ def test_a_bad_value_is_refused_naming_its_field(field, value):
         TrainConfig(**{field: value})
 
 
+@pytest.mark.parametrize("env_kwargs, named", [({"max_stepz": 10}, "max_stepz"), ({"max_steps": 0}, "max_steps")])
+def test_bad_env_kwargs_are_refused_before_any_env_is_built(env_kwargs, named):
+    with pytest.raises(ValueError, match=f"env_kwargs: .*{named}"):
+        TrainConfig(env_kwargs=env_kwargs)
+
+
 @pytest.mark.parametrize("field, value", [
     ("batch_size", 0), ("buffer_size", -1), ("n_steps", 0), ("n_epochs", 0), ("train_freq", 0), ("gamma", 1.5),
     ("tau", 0.0), ("learning_rate", -1e-3), ("learning_starts", -1), ("net_arch", (64, 0)), ("ent_coef", -0.1),

@@ -75,6 +75,14 @@ class TrainConfig:
         from arrl.envs.bipedal import BipedalWalkConfig
 
         BipedalWalkConfig(residual_form=self.residual_form)  # an unknown name fails here
+        known = {f.name for f in dataclasses.fields(BipedalWalkConfig)}
+        unknown = sorted(set(self.env_kwargs) - known)
+        if unknown:
+            raise ValueError(f"env_kwargs: unknown BipedalWalkConfig fields {', '.join(unknown)}")
+        try:  # the env's own checks, now rather than when the first env is built
+            BipedalWalkConfig(**self.env_kwargs)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"env_kwargs: {error}") from None
         for name in ("profile", "eval_profile", "bb_warmstart_profile"):
             if getattr(self, name) is not None:
                 try:
