@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.deploy.spec import MANIFEST_FILE, POLICY_FILE, SPEC_FILE, DeploySpec
+from arrl.deploy.spec import MANIFEST_FILE, POLICY_FILE, DEPLOY_FILE, DeploySpec
 
 
 class ExportError(ValueError):
@@ -48,10 +48,10 @@ class OnnxPolicy:
             raise ValueError(f"{POLICY_FILE} must have one input and one output, has {len(inputs)} and {len(outputs)}")
         in_shape, out_shape = inputs[0].shape, outputs[0].shape
         if len(in_shape) != 2 or in_shape[1] != n_observation:
-            raise ValueError(f"{POLICY_FILE} takes input of shape {in_shape}, {SPEC_FILE}'s observation has "
+            raise ValueError(f"{POLICY_FILE} takes input of shape {in_shape}, {DEPLOY_FILE}'s observation has "
                              f"{n_observation} entries")
         if len(out_shape) != 2 or out_shape[1] != n_action:
-            raise ValueError(f"{POLICY_FILE} gives output of shape {out_shape}, {SPEC_FILE} says {n_action} actions")
+            raise ValueError(f"{POLICY_FILE} gives output of shape {out_shape}, {DEPLOY_FILE} says {n_action} actions")
         self._input = inputs[0].name
         self.n_observation, self.n_action = n_observation, n_action
 
@@ -92,7 +92,7 @@ def load_export(folder: str | Path) -> Export:
     where = f"export {str(folder)!r}"
     if not folder.is_dir():
         raise ExportError(f"{where}: no such folder")
-    for name in (POLICY_FILE, SPEC_FILE, MANIFEST_FILE):
+    for name in (POLICY_FILE, DEPLOY_FILE, MANIFEST_FILE):
         if not (folder / name).is_file():
             raise ExportError(f"{where}: missing {name}")
     try:
@@ -100,7 +100,7 @@ def load_export(folder: str | Path) -> Export:
         hashes = manifest["files"]
     except (json.JSONDecodeError, KeyError, TypeError) as error:
         raise ExportError(f"{where}: {MANIFEST_FILE} is not a manifest ({error})") from None
-    for name in (POLICY_FILE, SPEC_FILE):
+    for name in (POLICY_FILE, DEPLOY_FILE):
         expected = (hashes.get(name) or {}).get("sha256") if isinstance(hashes, dict) else None
         if expected is None:
             raise ExportError(f"{where}: {MANIFEST_FILE} has no hash for {name}")
@@ -109,11 +109,11 @@ def load_export(folder: str | Path) -> Export:
             raise ExportError(f"{where}: {name} does not match its manifest hash (sha256 {actual[:12]}..., "
                               f"manifest {expected[:12]}...): changed after export")
     try:
-        spec = DeploySpec.from_dict(json.loads((folder / SPEC_FILE).read_text()))
+        spec = DeploySpec.from_dict(json.loads((folder / DEPLOY_FILE).read_text()))
         _check_weights_finite(folder / POLICY_FILE)
         policy = OnnxPolicy(folder / POLICY_FILE, spec.n_observation, spec.action_dim)
     except json.JSONDecodeError as error:
-        raise ExportError(f"{where}: {SPEC_FILE} is not JSON ({error})") from None
+        raise ExportError(f"{where}: {DEPLOY_FILE} is not JSON ({error})") from None
     except Exception as error:  # onnx/onnxruntime raise their own types for a broken graph
         message = " ".join(str(error).split())
         raise ExportError(f"{where}: {message[:300]}") from None

@@ -18,7 +18,7 @@ import numpy as np
 
 FORMAT_VERSION = 1
 POLICY_FILE = "policy.onnx"
-SPEC_FILE = "deploy.json"
+DEPLOY_FILE = "deploy.json"
 MANIFEST_FILE = "manifest.json"
 
 
@@ -74,14 +74,14 @@ class DeploySpec:
     def from_dict(cls, data: dict) -> "DeploySpec":
         """The spec of a ``deploy.json`` mapping; ValueError (one line) on a missing, unknown or malformed field."""
         if not isinstance(data, dict):
-            raise ValueError(f"{SPEC_FILE} must hold a JSON object")
+            raise ValueError(f"{DEPLOY_FILE} must hold a JSON object")
         names = [f.name for f in fields(cls)]
         missing = [n for n in names if n not in data]
         unknown = sorted(set(data) - set(names))
         if missing or unknown:
-            raise ValueError(f"{SPEC_FILE}: missing fields {missing}, unknown fields {unknown}")
+            raise ValueError(f"{DEPLOY_FILE}: missing fields {missing}, unknown fields {unknown}")
         if data["format_version"] != FORMAT_VERSION:
-            raise ValueError(f"{SPEC_FILE}: format_version {data['format_version']!r}, this runtime reads {FORMAT_VERSION}")
+            raise ValueError(f"{DEPLOY_FILE}: format_version {data['format_version']!r}, this runtime reads {FORMAT_VERSION}")
         values = dict(data)
         for name in ("observation_names",):
             values[name] = tuple(values[name])
@@ -97,24 +97,24 @@ class DeploySpec:
         n = self.n_observation
         low, high = np.asarray(self.observation_low, float), np.asarray(self.observation_high, float)
         if low.shape != (n,) or high.shape != (n,):
-            raise ValueError(f"{SPEC_FILE}: observation_low/high must have {n} entries (one per observation name), "
+            raise ValueError(f"{DEPLOY_FILE}: observation_low/high must have {n} entries (one per observation name), "
                              f"got {low.shape[0]} and {high.shape[0]}")
         if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
-            raise ValueError(f"{SPEC_FILE}: observation bounds must be finite with low < high")
+            raise ValueError(f"{DEPLOY_FILE}: observation bounds must be finite with low < high")
         if self.action_dim not in (6, 8) or self.action_dim != (6 if self.hind_hips_only else 8):
-            raise ValueError(f"{SPEC_FILE}: action_dim must be 6 (hind_hips_only) or 8, got {self.action_dim}")
+            raise ValueError(f"{DEPLOY_FILE}: action_dim must be 6 (hind_hips_only) or 8, got {self.action_dim}")
         limits = np.asarray(self.joint_limits, float)
         torques = np.asarray(self.torque_limits, float)
         if limits.shape != (12, 2) or not np.all(limits[:, 0] < limits[:, 1]):
-            raise ValueError(f"{SPEC_FILE}: joint_limits must be 12 (low, high) pairs with low < high")
+            raise ValueError(f"{DEPLOY_FILE}: joint_limits must be 12 (low, high) pairs with low < high")
         if torques.shape != (12,) or not np.all(torques > 0):
-            raise ValueError(f"{SPEC_FILE}: torque_limits must be 12 positive numbers")
+            raise ValueError(f"{DEPLOY_FILE}: torque_limits must be 12 positive numbers")
         for name in ("residual_scale", "policy_dt", "physics_dt", "kp", "kd", "pitch_limit", "hind_offset_limit"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise ValueError(f"{SPEC_FILE}: {name} must be a finite number >= 0, got {value!r}")
+                raise ValueError(f"{DEPLOY_FILE}: {name} must be a finite number >= 0, got {value!r}")
         if self.residual_form not in ("additive", "integrated"):
-            raise ValueError(f"{SPEC_FILE}: residual_form must be additive or integrated, got {self.residual_form!r}")
+            raise ValueError(f"{DEPLOY_FILE}: residual_form must be additive or integrated, got {self.residual_form!r}")
         from arrl.controllers.base_controller import as_theta
 
         as_theta(self.theta, self.gait)  # names and ranges of theta'

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.deploy.spec import FORMAT_VERSION, MANIFEST_FILE, POLICY_FILE, SPEC_FILE, DeploySpec
+from arrl.deploy.spec import FORMAT_VERSION, MANIFEST_FILE, POLICY_FILE, DEPLOY_FILE, DeploySpec
 
 ONNX_OPSET = 17
 GAIT_STATE_NAMES = ("RR_hip_offset", "RL_hip_offset", "RR_knee_offset", "RL_knee_offset", "gait_sin", "gait_cos")
@@ -142,7 +142,7 @@ def export_run(run: str | Path, out: str | Path, command: str | None = None, che
                               output_names=["action"], dynamic_axes={"observation": {0: "batch"}, "action": {0: "batch"}},
                               opset_version=ONNX_OPSET, dynamo=False)
         os.replace(onnx_path, out / POLICY_FILE)
-    _write_json(out / SPEC_FILE, spec.to_dict())
+    _write_json(out / DEPLOY_FILE, spec.to_dict())
     low, high = np.asarray(spec.observation_low, np.float32), np.asarray(spec.observation_high, np.float32)
     rng = np.random.default_rng(check_seed)
     # the box is wide (joint bounds + 0.5 rad, 100 rad/s): draw most samples near the middle, as states are
@@ -157,7 +157,7 @@ def export_run(run: str | Path, out: str | Path, command: str | None = None, che
         "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "command": command if command is not None else " ".join(["arrl", *sys.argv[1:]]),
         "files": {name: {"sha256": sha256_file(out / name), "bytes": (out / name).stat().st_size}
-                  for name in (POLICY_FILE, SPEC_FILE)},
+                  for name in (POLICY_FILE, DEPLOY_FILE)},
         "versions": _versions(),
         "run": {"folder": str(run), "best_theta_sha256": sha256_file(run / "best" / "theta.json"),
                 "best_agent_sha256": sha256_file(run / "best" / "agent.zip") if model is not None else None},
@@ -170,7 +170,7 @@ def export_run(run: str | Path, out: str | Path, command: str | None = None, che
         if not diff < EXPORT_TOLERANCE:
             raise ValueError(f"the ONNX actor differs from SB3's predict by {diff:.3g} (tolerance {EXPORT_TOLERANCE:g})")
     except Exception:
-        for name in (POLICY_FILE, SPEC_FILE, MANIFEST_FILE):
+        for name in (POLICY_FILE, DEPLOY_FILE, MANIFEST_FILE):
             (out / name).unlink(missing_ok=True)
         raise
     manifest["check"] = {"observations": len(batch), "max_abs_diff": diff}

@@ -2,38 +2,21 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from arrl.learning.config import TrainConfig
+from arrl.learning.config import TrainConfig, read_config_fields
+from arrl.learning.rundir import read_json
 from arrl.learning.trainer import make_env
 
 
-def read_json(path: Path) -> dict:
-    """A JSON object file the project wrote; anything else is a ``ValueError`` naming the file."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise ValueError(f"{path} is not a readable JSON file ({type(error).__name__}: {error})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} does not hold a JSON object")
-    return data
-
-
 def load_run_config(run: str | Path) -> TrainConfig:
-    import dataclasses
-
     path = Path(run) / "config.json"
     if not path.exists():
         raise ValueError(f"{run} is not a run folder (no config.json)")
-    data = read_json(path)
-    unknown = set(data) - {f.name for f in dataclasses.fields(TrainConfig)}
-    if unknown:
-        raise ValueError(f"{path}: unknown fields {', '.join(sorted(unknown))}")
     try:
-        return TrainConfig(**data)
+        return TrainConfig(**read_config_fields(path))
     except TypeError as error:
         raise ValueError(f"{path}: {error}") from None
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -192,23 +191,24 @@ def _merge(base: dict, update: dict) -> dict:
     return out
 
 
+def read_config_fields(path: str | Path) -> dict:
+    """TrainConfig fields from a JSON file (a user's --config, a run's config.json); ValueError naming it."""
+    from arrl.learning.rundir import read_json
+
+    data = read_json(path)
+    unknown = set(data) - {f.name for f in dataclasses.fields(TrainConfig)}
+    if unknown:
+        raise ValueError(f"{path}: unknown config fields {', '.join(sorted(unknown))}")
+    return data
+
+
 def resolve_config(preset: str = "quick", file: str | Path | None = None, **overrides) -> TrainConfig:
     """Preset, then the JSON config file, then explicit overrides (None values are ignored)."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
-    fields = {f.name for f in dataclasses.fields(TrainConfig)}
     merged = _merge(asdict(TrainConfig()), PRESETS[preset])
     if file is not None:
-        try:
-            from_file = json.loads(Path(file).read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise ValueError(f"cannot read config {file}: {error}") from None
-        if not isinstance(from_file, dict):
-            raise ValueError(f"config {file} must hold a JSON object of TrainConfig fields")
-        unknown = set(from_file) - fields
-        if unknown:
-            raise ValueError(f"unknown config fields in {file}: {', '.join(sorted(unknown))}")
-        merged = _merge(merged, from_file)
+        merged = _merge(merged, read_config_fields(file))
     explicit = {k: v for k, v in overrides.items() if v is not None}
     merged = _merge(merged, explicit)
     if merged["optimiser"] != "cmaes" and "optimiser_restarts" not in explicit:

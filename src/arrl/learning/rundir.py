@@ -66,6 +66,17 @@ def atomic_write_json(path: Path, obj) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
 
 
+def read_json(path: Path) -> dict:
+    """A JSON object file; anything else is a ``ValueError`` naming the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path} is not a readable JSON file ({type(error).__name__}: {error})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} does not hold a JSON object")
+    return data
+
+
 class CsvLog:
     """Append-only CSV with a fixed header; flushed per row so a killed run keeps its rows."""
 
@@ -157,15 +168,17 @@ class RunDir:
                 return folder
         return None
 
-    def checkpoint_candidates(self) -> list[tuple[Path, str | None]]:
-        """Every checkpoint folder, newest step first, with what is wrong with it (None: complete).
+    def checkpoint_candidates(self):
+        """Every checkpoint folder, newest step first, with what is wrong with it (None: complete),
+        checked one at a time as the caller goes on (each check hashes the folder's files).
 
         A folder is complete once its manifest is in and it was renamed into place, so the newest
         complete one is used whatever ``latest`` says (a run killed between the rename and the
         pointer, or a pointer that was lost, loses nothing).
         """
         found = sorted(self.checkpoints.glob("ckpt-*"), reverse=True) if self.checkpoints.is_dir() else []
-        return [(folder, checkpoint_problem(folder)) for folder in found]
+        for folder in found:
+            yield folder, checkpoint_problem(folder)
 
     def remove_partial_checkpoints(self) -> None:
         """Folders a killed checkpoint write left half filled (never a complete checkpoint, never metrics)."""
@@ -286,36 +299,44 @@ class RunLock:
         self.held = True
         return note
 
-    def _stale_note(self) -> str:
+    def _owner(self) -> dict | None:
+        """The lock file's owner, None when it cannot be read (a writer that died creating it)."""
         try:
             owner = json.loads(self.path.read_text())
-            pid, host = int(owner["pid"]), str(owner["host"])
+            return {**owner, "pid": int(owner["pid"]), "host": str(owner["host"])}
         except (OSError, ValueError, KeyError, TypeError):
-            return f"took over the unreadable lock {self.path}"
-        if host != socket.gethostname():
-            raise RunError(f"{self.path.parent} is being written by PID {pid} on host {host} (since "
-                           f"{owner.get('since', '?')}); if that run is dead, delete {self.path}")
-        if pid == os.getpid():
             return None
+
+    @staticmethod
+    def _holds(owner: dict) -> bool:
+        """Whether ``owner`` still writes: its PID lives with the start time it recorded; another
+        host's process cannot be checked from here and counts as live."""
+        if owner["host"] != socket.gethostname():
+            return True
+        pid = owner["pid"]
         reused = owner.get("process_start") and _process_start(pid) not in (None, owner.get("process_start"))
-        if _alive(pid) and not reused:
-            raise RunError(f"{self.path.parent} is being written by PID {pid} (since {owner.get('since', '?')}); "
-                           "wait for it to finish or stop it")
-        return f"took over the stale lock of PID {pid} (no longer running)"
+        return _alive(pid) and not reused
+
+    def _stale_note(self) -> str | None:
+        """The note for taking the existing lock over; :class:`RunError` when its owner still writes."""
+        owner = self._owner()
+        if owner is None:
+            return f"took over the unreadable lock {self.path}"
+        if owner["pid"] == os.getpid() and owner["host"] == socket.gethostname():
+            return None
+        if self._holds(owner):
+            where = f" on host {owner['host']}" if owner["host"] != socket.gethostname() else ""
+            advice = (f"if that run is dead, delete {self.path}" if where else "wait for it to finish or stop it")
+            raise RunError(f"{self.path.parent} is being written by PID {owner['pid']}{where} "
+                           f"(since {owner.get('since', '?')}); {advice}")
+        return f"took over the stale lock of PID {owner['pid']} (no longer running)"
 
     def live_owner(self) -> int | None:
         """The PID of a live process on this host that holds the lock (None: free, stale or foreign)."""
-        try:
-            self._stale_note()
-        except RunError:
-            try:
-                owner = json.loads(self.path.read_text())
-            except (OSError, ValueError):
-                return None
-            return int(owner["pid"]) if owner.get("host") == socket.gethostname() else None
-        except OSError:
+        owner = self._owner()
+        if owner is None or owner["host"] != socket.gethostname() or not self._holds(owner):
             return None
-        return None
+        return owner["pid"]
 
     def release(self) -> None:
         if not self.held:

@@ -188,7 +188,7 @@ def _check_overrides(overrides: dict) -> None:
     json.dumps(overrides)  # what the trials' --config file holds
 
 
-_SPEC_KEYS = {"preset", "steps", "seeds", "grid", "overrides", "cpus_per_trial"}
+_SWEEP_KEYS = {"preset", "steps", "seeds", "grid", "overrides", "cpus_per_trial"}
 _BLOCK_KEYS = {"agents", "optimisers", "gaits"}
 
 
@@ -241,9 +241,9 @@ def load_spec(source: str, preset: str | None = None, steps: int | None = None,
             table = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as error:
             raise ValueError(f"cannot read sweep file {source}: {error}") from None
-        unknown = sorted(set(table) - _SPEC_KEYS)
+        unknown = sorted(set(table) - _SWEEP_KEYS)
         if unknown:
-            raise ValueError(f"unknown keys in {source}: {', '.join(unknown)} (allowed: {', '.join(sorted(_SPEC_KEYS))})")
+            raise ValueError(f"unknown keys in {source}: {', '.join(unknown)} (allowed: {', '.join(sorted(_SWEEP_KEYS))})")
     grid = table.get("grid", "paper")
     if grid == "paper":
         blocks = PAPER_GRID
