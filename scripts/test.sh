@@ -4,4 +4,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MUJOCO_GL=${MUJOCO_GL:-egl}
-exec .venv/bin/python -m pytest -q "$@"
+# one worker per core; tests sharing an expensive fixture stay on one worker (tests/conftest.py)
+exec .venv/bin/python -m pytest -q -n "${ARRL_TEST_WORKERS:-auto}" --dist loadgroup "$@"

@@ -40,11 +40,16 @@ def files(tmp_path_factory) -> dict:
     (garbage_csv / "episodes.csv").write_bytes(b"\xff\xfe\x00garbage\n\x00\x01")
     (root / "garbage.json").write_bytes(b"\xff\xfe\x00\x01")
     (root / "list.json").write_text("[1, 2, 3]")
+    (root / "h3.json").write_text(json.dumps({"optimiser_warmup_episodes": 30}))  # an ARRL value
+    (root / "scale.json").write_text(json.dumps({"residual_scale": 0.2}))
+    (root / "bad-env.json").write_text(json.dumps({"env_kwargs": {"max_steps": "long"}}))
+    (root / "theta-env.json").write_text(json.dumps({"env_kwargs": {"theta": [0.1]}}))
     (root / "a-file").write_text("I am a file")
     (root / "empty-dir").mkdir()
     return {"root": root, "run": run, "broken_config": broken_config, "foreign_config": foreign_config,
             "broken_best": broken_best, "garbage_csv": garbage_csv, "garbage": root / "garbage.json", "list": root / "list.json",
-            "file": root / "a-file", "empty": root / "empty-dir", "missing": root / "missing.json",
+            "file": root / "a-file", "empty": root / "empty-dir", "h3": root / "h3.json", "scale": root / "scale.json",
+            "bad_env": root / "bad-env.json", "theta_env": root / "theta-env.json", "missing": root / "missing.json",
             "nodir": root / "no-such-dir" / "out.png"}
 
 
@@ -120,6 +125,10 @@ CASES = [
     ("train", "--resume", "--out", "{broken_config}"),
     ("train", "--resume", "--out", "{foreign_config}"),
     ("train", "--out", "{run}"),  # a run is there already
+    ("train", "--config", "{h3}", "--agent", "none", "--out", "{root}/t5"),  # the family contradicts the file
+    ("train", "--config", "{scale}", "--optimiser", "none", "--out", "{root}/t5"),
+    ("train", "--config", "{bad_env}", "--out", "{root}/t5"),
+    ("train", "--config", "{theta_env}", "--out", "{root}/t5"),
     # evaluate
     ("evaluate", "--run", "{empty}"),
     ("evaluate", "--run", "{run}", "--profile", "mars"),
@@ -225,3 +234,15 @@ def test_ctrl_c_on_a_long_command_exits_130_with_one_line():
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and err.strip() == "arrl: interrupted" and out == ""
+
+
+def test_sigterm_on_a_long_command_exits_143_with_one_line():
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "stand", "--seconds", "600"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and err.strip() == "arrl: terminated" and out == ""

@@ -19,7 +19,7 @@ from arrl.robot.attitude import matrix_from_rpy, rpy_rates, rpy_rates_scalar
 from arrl.robot.kinematics import leg_fk
 from arrl.robot.params import JOINT_NAMES
 from arrl.robot.poses import biped_stance
-from arrl.sim.simulator import RobotState
+from arrl.robot.interface import RobotState
 
 FR_HIP, FL_HIP = JOINT_NAMES.index("FR_hip"), JOINT_NAMES.index("FL_hip")
 FR_ABAD, FL_ABAD = JOINT_NAMES.index("FR_abad"), JOINT_NAMES.index("FL_abad")

@@ -234,37 +234,10 @@ def test_transition_reset_stands_up_from_four_legs_and_balances():
     assert info["height"] > 0.45 and abs(info["pitch_error"]) < 0.1
 
 
-def test_graceful_stop_fades_the_gait_residual_and_pd_to_the_stance():
-    env = BipedalWalkEnv(gait="sine", theta=SINE)  # the paper's additive residual
-    env.reset(seed=0)
-    for _ in range(50):  # walk 1 s under a residual the stop must drop
-        _, _, terminated, _, _ = env.step(np.full(8, 0.1, np.float32))
-        assert not terminated
-    stance = env.controller.stance_targets()
-    walking, residuals, sent = [], [], []
-    controller_step = env.controller.step
-
-    def spy(state, n_ticks, front_residual=None, hind_offset=None, front_target=None):
-        residuals.append((front_residual, front_target, np.abs(hind_offset).max()))
-        targets = controller_step(state, n_ticks, front_residual, hind_offset, front_target)
-        walking.append(targets[-1].copy())  # what pi_theta' (gait and PD) asks this stop step
-        return targets
-
-    env.controller.step = spy
-    last = env.graceful_stop(seconds=1.0, on_step=lambda: sent.append(env.sim.held_targets().copy()))
-    n = len(sent)
-    assert n == len(walking) == 50  # 1 s at 50 Hz, on_step after each
-    assert all(r == (None, None, 0.0) for r in residuals)  # the residual is off
-    for k in range(n):  # linear fade (weight 1 - (k + 1) / n) of everything walking adds to the stance
-        weight = 1.0 - (k + 1) / n
-        np.testing.assert_allclose(sent[k], stance + weight * (walking[k] - stance), atol=1e-12)
-    assert np.abs(walking[0] - stance).max() > 0.05  # there was something to fade
-    assert last.shape == (12,)
-    np.testing.assert_allclose(last, stance, atol=1e-12)
-    state = env.robot.true_state()
-    assert state.height > 0.5 and not env.has_fallen(state)  # still up, ready for the transition down
-    with pytest.raises(ValueError, match="seconds"):
-        env.graceful_stop(seconds=0.0)
+def test_reset_refuses_an_unknown_option():
+    env = BipedalWalkEnv(gait="sine", theta=SINE)
+    with pytest.raises(ValueError, match="from_current_state"):  # the demo's harness is the mode machine now
+        env.reset(seed=0, options={"from_current_state": True})
 
 
 @pytest.mark.parametrize("field, value", [

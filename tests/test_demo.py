@@ -73,5 +73,6 @@ def test_cli_demo_walks_with_a_trained_run(tmp_path, capsys, monkeypatch):
     print({name: phase["success"] for name, phase in result["phases"].items()})
     assert result["walker"] == {"source": str(run), "family": "arrl", "gait": "sine"}
     assert list(result["phases"]) == list(MODES) and result["phases"]["walk"]["seconds"] == pytest.approx(1.0)
-    assert len(observations) == 50 and all(obs.shape == (14,) for obs in observations)  # it drove every walk step
+    # it drove every walk step (1 s) and every step of the graceful stop (2 s), as its residual fades
+    assert len(observations) == 50 + 100 and all(obs.shape == (14,) for obs in observations)
     assert code == 0 and result["success"]

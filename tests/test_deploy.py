@@ -10,7 +10,7 @@ import pytest
 from arrl.cli.main import main
 from arrl.deploy import DeployController, DeploymentSchedule, ProgressiveConfig, SafetyConfig, load_export
 from arrl.deploy.loop import run_episode
-from arrl.deploy.robot import RobotReading
+from arrl.robot.interface import RobotReading
 from arrl.deploy.sim import SimulatedRobot
 
 from test_export import exported  # noqa: F401  (the session's tiny run and its export)
@@ -115,7 +115,7 @@ def test_graceful_stop_fades_everything_to_the_stance(exported):
     assert np.all(np.diff(weights, axis=0) <= 1e-12) and np.all(weights[-1] == 0)
     assert weights[49].tolist() == [0.0, 0.0, 1.0]  # gait and residual gone after 1 s, the PD balance still on
     assert infos[-1].mode == "stopped" and not robot.fell
-    assert np.abs(command.q_des - controller.base.stance_targets()).max() < 1e-9  # PD, gait, residual: all gone
+    assert np.abs(command.q_des - controller.walker.stance_targets()).max() < 1e-9  # PD, gait, residual: all gone
 
 
 def _reading(q, pitch=1.27, age=0.0, time=1.0, omega=(0.0, 0.0, 0.0)):
@@ -132,7 +132,7 @@ def _reading(q, pitch=1.27, age=0.0, time=1.0, omega=(0.0, 0.0, 0.0)):
 def test_safety_faults_send_damping_for_good(exported, fault, reading_change):
     spec = load_export(exported[1]).spec
     controller = DeployController(spec, lambda obs: np.zeros(8, np.float32))
-    stance = controller.base.stance_targets()
+    stance = controller.walker.stance_targets()
     controller.start(_reading(stance))
     command, info = controller.step(_reading(stance, time=1.02))
     assert not command.damping and command.kp[0] == spec.kp
@@ -147,7 +147,7 @@ def test_pitch_error_and_time_limit_start_the_graceful_stop(exported):
     spec = load_export(exported[1]).spec
     for change, reason in (({"pitch": 1.27 + 0.55}, "e_pitch"), ({"time": 1.0 + 3.0}, "time limit")):
         controller = DeployController(spec, lambda obs: np.zeros(8, np.float32), None, SafetyConfig(time_limit_s=3.0))
-        stance = controller.base.stance_targets()
+        stance = controller.walker.stance_targets()
         controller.start(_reading(stance))
         command, info = controller.step(_reading(stance, **{"time": 1.02, **change}))
         assert not command.damping and info.mode == "stopping" and reason in info.reason
@@ -156,7 +156,7 @@ def test_pitch_error_and_time_limit_start_the_graceful_stop(exported):
 def test_torque_limits_clip_targets_far_from_the_joints(exported):
     spec = load_export(exported[1]).spec
     controller = DeployController(spec, lambda obs: np.zeros(8, np.float32))
-    stance = controller.base.stance_targets()
+    stance = controller.walker.stance_targets()
     controller.start(_reading(stance))
     q = stance.copy()
     q[7] += 1.0  # RR_hip 1 rad from its target: kp 80 would ask 80 N m of an 18 N m motor
@@ -201,7 +201,7 @@ def test_ramping_the_step_length_with_a_starts_from_the_stance(exported):
     for ramp_dx in (False, True):
         controller = DeployController(spec, lambda obs: np.zeros(8, np.float32),
                                       ProgressiveConfig(ramp_step_length=ramp_dx), NO_TIME_LIMIT)
-        stance = controller.base.stance_targets()
+        stance = controller.walker.stance_targets()
         controller.start(_reading(stance))
         command, info = controller.step(_reading(stance, time=1.02))
         hind = command.q_des[:, [7, 8, 10, 11]]

@@ -40,8 +40,11 @@ def tiny_run(root: str, zero_init: bool = True) -> Path:
 
 @pytest.fixture(scope="session")
 def exported(tmp_path_factory) -> tuple[Path, Path]:
-    """(run folder, export folder) of the tiny run."""
-    root = tmp_path_factory.mktemp("tiny")
+    """(run folder, export folder) of the tiny run, read only. test_deploy and test_lcm_bridge
+    import this fixture, which gives each module its own copy of it; a fixed folder of the
+    session (one per xdist worker) lets ``tiny_run``'s cache build and export the run once."""
+    root = tmp_path_factory.getbasetemp() / "tiny"
+    root.mkdir(exist_ok=True)
     run = tiny_run(str(root))
     return run, root / "export"
 

@@ -117,7 +117,7 @@ def _setup(exported, **safety):
     export = load_export(exported[1])
     controller = DeployController(export.spec, export.policy, None, SafetyConfig(**{"time_limit_s": 2.0, **safety}))
     lc = lcm.LCM("memq://")
-    peer = RobotPeer(lc, controller.base.stance_targets())
+    peer = RobotPeer(lc, controller.walker.stance_targets())
     robot = LcmRobot(controller.limits, LcmBridgeConfig(url="memq://", control_period=PERIOD), lc=lc)
     peer.start()
     return controller, robot, peer
@@ -238,7 +238,7 @@ def _fuzz(exported, seconds: float) -> tuple[int, int]:
     each fault ends a session in damping and a new controller starts. Returns (commands, sessions)."""
     export = load_export(exported[1])
     lc = lcm.LCM("memq://")
-    stance = DeployController(export.spec, export.policy).base.stance_targets()
+    stance = DeployController(export.spec, export.policy).walker.stance_targets()
     peer = RobotPeer(lc, stance, rng_seed=1)
     peer.mode = "fuzz"
     peer.start()
@@ -273,3 +273,43 @@ def test_deploy_cli_over_lcm_refuses_to_start_without_a_robot(exported, capsys):
     assert main(["deploy", str(exported[1]), "--robot", "lcm", "--lcm-url", "memq://", "--seconds", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "no plausible, fresh robot state" in err and "nothing was sent" in err
+
+
+def test_readings_carry_the_state_estimators_full_state_for_convex_mpc():
+    """Cheetah-Software's state estimate and the leg kinematics give the bridge's readings the
+    estimate convex MPC runs on: position, velocity, attitude, rates, feet (no contacts)."""
+    from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
+    from arrl.robot.interface import CommandLimits
+    from arrl.sim.simulator import Simulator
+    from arrl.sim.stance import settle_in_stance
+
+    sim = Simulator()
+    settle_in_stance(sim, "quadruped", np.random.default_rng(0), 0.05, heading=0.7)
+    import mujoco
+
+    mujoco.mj_forward(sim.model, sim.data)  # poses, feet and bias of this very qpos (a step leaves them a tick behind)
+    true = sim.state()
+    lc = lcm.LCM("memq://")
+    limits = CommandLimits(JOINT_LIMITS, TORQUE_LIMITS)
+    robot = LcmRobot(limits, LcmBridgeConfig(url="memq://", control_period=PERIOD), lc=lc)
+    try:
+        data, state = leg_control_data_lcmt(), state_estimator_lcmt()
+        data.q, data.qd, data.tau_est = true.q.tolist(), true.qd.tolist(), true.tau.tolist()
+        state.p, state.vWorld, state.quat = true.base_pos.tolist(), true.base_vel.tolist(), true.base_quat.tolist()
+        state.omegaBody, state.omegaWorld, state.rpy = true.omega_body.tolist(), true.omega_world.tolist(), true.rpy.tolist()
+        lc.publish("leg_control_data", data.encode())
+        lc.publish("state_estimator", state.encode())
+        deadline = time.monotonic() + 5.0
+        while robot.read() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        estimate = robot.read().estimate
+        for name in ("base_pos", "base_vel", "base_rot", "rpy", "omega_body", "q"):
+            np.testing.assert_allclose(getattr(estimate, name), getattr(true, name), atol=1e-5, err_msg=name)
+        np.testing.assert_allclose(estimate.foot_pos, true.foot_pos, atol=1e-5)  # the kinematics' feet are MuJoCo's
+        assert estimate.foot_contact is None and estimate.bias_torque is None and estimate.finite
+        mpc = ConvexMPCLocomotion(robot)  # runs on it: its own model gives the legs' bias torques
+        command = mpc._command_legs(estimate)
+        assert command.q_des.shape == (1, 12) and np.all(np.isfinite(command.tau_ff))
+        np.testing.assert_allclose(mpc._bias_torques(estimate).ravel(), true.bias_torque, atol=1e-3)
+    finally:
+        robot.close()

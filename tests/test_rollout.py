@@ -1,6 +1,7 @@
 """Base-controller rollouts, the theta' parameter file, the gait search, and the shipped theta' walking."""
 
 import json
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -8,8 +9,9 @@ import pytest
 
 from arrl.cli.main import main
 from arrl.controllers.base_controller import THETA_NAMES
-from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search, spread_settles
+from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
 from arrl.experiments.rollout import RolloutConfig, read_params_file, run_rollout, write_params_file
+from arrl.learning.trainer import spread_settles
 
 THETA_DIR = Path(__file__).resolve().parents[1] / "assets" / "theta"
 SINE = dict(zip(THETA_NAMES, (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)))
@@ -125,14 +127,36 @@ def test_gait_search_improves_on_nothing_and_is_deterministic():
 
 def test_gait_search_cli_writes_a_params_file_with_its_command(tmp_path, capsys):
     out = tmp_path / "found.json"
+    run = tmp_path / "search-run"
     code, _, _ = run_cli(capsys, "gait-search", "--gait", "rose", "--budget", "2", "--seed", "1",
-                         "--finalists", "1", "--verify-episodes", "1", "--out", str(out), "--json")
+                         "--finalists", "1", "--verify-episodes", "1", "--out", str(out), "--run-dir", str(run), "--json")
     assert code == 0
     body = json.loads(out.read_text())
     assert body["search"]["command"].startswith("arrl gait-search --gait rose --budget 2 --seed 1")
+    # the search is a pure black-box training run: its folder, as arrl train --agent none writes it
+    assert body["search"]["run_dir"] == str(run)
+    assert json.loads((run / "config.json").read_text())["agent"] == "none"
+    finalists = json.loads((run / "finalists.json").read_text())
+    assert finalists["finalists"][finalists["chosen"]]["theta"] == body["theta"]
+    assert len((run / "optimiser.csv").read_text().splitlines()) == 1 + 2
+    assert run_cli(capsys, "gait-search", "--gait", "rose", "--budget", "2", "--out", str(out), "--run-dir",
+                   str(run))[0] == 2  # that folder holds a run
     assert read_params_file(out)[0] == "rose"
     assert run_cli(capsys, "gait-search", "--gait", "none", "--out", str(out))[0] == 2
     assert run_cli(capsys, "gait-search", "--gait", "sine", "--out", str(tmp_path / "x.txt"))[0] == 2
+
+
+@pytest.mark.slow
+def test_the_shipped_sine_theta_is_what_its_recorded_command_finds(tmp_path, capsys):
+    shipped = json.loads((THETA_DIR / "sine.json").read_text())
+    argv = shlex.split(shipped["search"]["command"])
+    assert argv[:2] == ["arrl", "gait-search"] and argv[-2] == "--out"
+    out = tmp_path / "sine.json"  # not over the shipped file
+    assert run_cli(capsys, *argv[1:-1], str(out), "--json")[0] == 0
+    found = json.loads(out.read_text())
+    assert found["theta"] == shipped["theta"]
+    # the same search path; the episodes' returns have moved in the 7th digit since the file was made
+    assert found["search"]["fitness_of_chosen"] == pytest.approx(shipped["search"]["fitness_of_chosen"], rel=1e-6)
 
 
 def test_action_noise_is_reproducible_and_costs_the_gait():

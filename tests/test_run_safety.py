@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from arrl.cli.main import main
-from arrl.learning.config import TrainConfig
+from arrl.learning.config import TrainConfig, applicable
 from arrl.learning.rundir import RunDir, RunError, RunLock
 from arrl.learning.trainer import Trainer
 
@@ -57,6 +57,18 @@ def assert_same_metrics(run: Path, reference: Path) -> None:
         assert read(run / name) == read(reference / name), name
 
 
+def _wait_until_it_holds_the_run(proc: subprocess.Popen, out: Path, timeout: float = 120.0) -> None:
+    """Until ``proc`` owns the run folder's lock (a killed predecessor's stale lock does not count)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if json.loads((out / ".lock").read_text())["pid"] == proc.pid:
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        time.sleep(0.02)
+
+
 def kill_chain(tmp_path: Path, config_file: Path, points: list[tuple], expect_rc) -> list[dict]:
     """One process per kill point, each resuming the previous one; then a last resume to the end.
 
@@ -74,6 +86,7 @@ def kill_chain(tmp_path: Path, config_file: Path, points: list[tuple], expect_rc
                                 stderr=subprocess.PIPE, text=True,  # Ctrl-C as a terminal would, even under nohup
                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         if point is not None and point[0] == "after":
+            _wait_until_it_holds_the_run(proc, out)  # the clock starts with the run, not the interpreter
             try:
                 proc.wait(timeout=point[1])
             except subprocess.TimeoutExpired:
@@ -111,8 +124,8 @@ def test_sigkill_at_random_moments_of_every_phase_and_of_checkpoint_writes(tmp_p
         ("failpoint", f"checkpoint-files:{rng.integers(2, 4)}"),
         ("failpoint", f"rl-step:{rng.integers(30, 100)}"),
         ("failpoint", f"checkpoint-latest:{rng.integers(2, 4)}"),
-        ("after", float(rng.uniform(3.0, 5.0)), signal.SIGKILL),  # wherever the clock lands (start-up included)
-        ("after", float(rng.uniform(3.0, 5.0)), signal.SIGKILL),
+        ("after", float(rng.uniform(0.5, 3.0)), signal.SIGKILL),  # wherever the clock lands in the run
+        ("after", float(rng.uniform(0.5, 3.0)), signal.SIGKILL),
     ]
     landed, out = kill_chain(tmp_path, config_file, points, expect_rc=(-signal.SIGKILL, 0))
     failpoints = [p for p in landed if p["point"][0] == "failpoint"]
@@ -137,8 +150,8 @@ def test_sigint_and_sigterm_checkpoint_then_stop_and_the_run_resumes(tmp_path):
         ("failpoint", "checkpoint-latest:1:SIGINT"),
         ("failpoint", f"rl-step:{rng.integers(10, 40)}:SIGINT"),
         ("failpoint", "checkpoint-files:1:SIGINT"),
-        ("after", float(rng.uniform(3.0, 5.0)), signal.SIGINT),
-        ("after", float(rng.uniform(3.0, 5.0)), signal.SIGTERM),
+        ("after", float(rng.uniform(0.5, 3.0)), signal.SIGINT),
+        ("after", float(rng.uniform(0.5, 3.0)), signal.SIGTERM),
     ]
     landed, out = kill_chain(tmp_path, config_file, points, expect_rc=(130, 143, 0))
     failpoints = [p for p in landed if p["point"][0] == "failpoint"]
@@ -157,7 +170,8 @@ def test_sigint_and_sigterm_checkpoint_then_stop_and_the_run_resumes(tmp_path):
 
 # --- in-process runs -----------------------------------------------------------------------------
 def tiny(**changes) -> TrainConfig:
-    merged = {**BASE, **changes}
+    family = changes.get("agent", BASE["agent"]), changes.get("optimiser", BASE["optimiser"])
+    merged = {**applicable(BASE, *family), **changes}  # BASE's ARRL-only values left out, as a preset's
     merged["rl"] = {**BASE["rl"], **changes.get("rl", {})}
     return TrainConfig(**merged)
 
@@ -281,7 +295,7 @@ def test_a_second_cli_writer_gets_one_line(tmp_path, capsys):
 def test_resume_refuses_contradicting_options_and_records_longer_steps(tmp_path, capsys):
     out = tmp_path / "run"
     config_file = tmp_path / "c.json"
-    config_file.write_text(json.dumps({**BASE, "agent": "none", "steps": 120, "bb_warmstart_episodes": 0}))
+    config_file.write_text(json.dumps({**applicable(BASE, "none", "cmaes"), "agent": "none", "steps": 120}))
     assert main(["train", "--config", str(config_file), "--out", str(out), "--no-progress", "--json"]) == 0
     capsys.readouterr()
     for extra, named in ((["--agent", "sac"], "--agent sac but the run has none"), (["--gait", "line"], "--gait line"),

@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from arrl.learning.config import TrainConfig, resolve_config
+from arrl.learning.config import TrainConfig, applicable, resolve_config
 from arrl.learning.rundir import RunError
 from arrl.learning.trainer import Trainer
 
@@ -34,7 +34,8 @@ TINY = {
 
 
 def tiny(**changes) -> TrainConfig:
-    merged = {**TINY, **changes}
+    family = changes.get("agent", TrainConfig.agent), changes.get("optimiser", TrainConfig.optimiser)
+    merged = {**applicable(TINY, *family), **changes}  # TINY's ARRL-only values left out, as a preset's
     merged["rl"] = {**TINY["rl"], **changes.get("rl", {})}
     return TrainConfig(**merged)
 
@@ -88,6 +89,12 @@ class ActionRecorder(gym.Wrapper):
         super().__init__(env)
         self.actions = []
         self.executed = []
+        self.settles = []  # the settle ticks of every reset
+
+    def reset(self, **kwargs):
+        obs, info = super().reset(**kwargs)
+        self.settles.append(info.get("settle_ticks"))
+        return obs, info
 
     def step(self, action):
         from arrl.controllers.base_controller import STATE_JOINT_INDEX
@@ -148,6 +155,53 @@ def test_pure_black_box_never_calls_an_agent(tmp_path, monkeypatch):
     assert not (tmp_path / "best" / "agent.zip").exists()
 
 
+def test_black_box_search_with_spread_resets_a_fall_penalty_and_finalists(tmp_path, monkeypatch):
+    from arrl.learning.scheduler import step_fitness
+
+    recorder = _recording(monkeypatch, "_fresh", "bb_env")
+    config = tiny(agent="none", optimiser="cmaes", steps=100 * EPISODE, optimiser_budget=4, theta0="middle",
+                  bb_resets="spread", episodes_per_update=3, fitness="distance", fall_penalty=100.0, bb_finalists=2)
+    trainer = Trainer(config, tmp_path, show_progress=False)
+    summary = trainer.run()
+    episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
+    assert len(told) == 4 and len(episodes) == 12  # the budget ends the search, H = 3
+    # every candidate's 3 episodes start from settles spread over 1..10 ticks, the same for each
+    assert recorder["env"].settles == [1, 6, 10] * 4
+    for i, tell in enumerate(told):
+        ran = episodes[3 * i: 3 * i + 3]
+        expected = step_fitness([float(r["distance"]) for r in ran], [r["terminated"] == "1" for r in ran], 100.0)
+        assert float(tell["fitness"]) == pytest.approx(expected)
+    record = json.loads((tmp_path / "finalists.json").read_text())
+    assert record["resets"] == [1, 6, 10]
+    assert [f["fitness"] for f in record["finalists"]] == sorted(float(r["fitness"]) for r in told)[:2]
+    key = [(f["settle_sweep"]["falls"] == 0, f["settle_sweep"]["mean_return"]) for f in record["finalists"]]
+    assert record["chosen"] == key.index(max(key))
+    chosen = record["finalists"][record["chosen"]]["theta"]
+    assert summary["final_theta"] == pytest.approx(chosen)
+    evaluated = read(tmp_path / "evals.csv")[-1]  # the search's result is the last point of the curve
+    assert all(float(evaluated[f"theta_{n}"]) == pytest.approx(v) for n, v in chosen.items())
+
+
+def test_black_box_search_starts_where_theta0_says(tmp_path):
+    from arrl.controllers.base_controller import random_theta, theta_bounds
+    from arrl.learning.optimisers import ThetaOptimiser
+
+    given = tuple(random_theta("rose", np.random.default_rng(5)))
+    firsts = set()
+    for i, (theta0, start) in enumerate((("random", random_theta("rose", np.random.default_rng(0))),
+                                         ("middle", None), (given, given))):
+        config = tiny(agent="none", optimiser="cmaes", steps=EPISODE, theta0=theta0)
+        Trainer(config, tmp_path / str(i), show_progress=False).run()
+        first = tuple(float(v) for k, v in read(tmp_path / str(i) / "episodes.csv")[0].items() if k.startswith("theta_"))
+        optimiser = ThetaOptimiser("cmaes", *theta_bounds("rose"), config.optimiser_budget, seed=0, theta0=start,
+                                   sigma=config.optimiser_sigma)
+        assert first == pytest.approx(optimiser.ask())  # the optimiser this start builds
+        firsts.add(first)
+    assert len(firsts) == 3
+    with pytest.raises(ValueError, match="theta0"):
+        tiny(agent="none", theta0=(1.0, 2.0))
+
+
 @pytest.mark.parametrize("agent, optimiser", [("td3", "cmaes"), ("none", "tbpsa")])
 def test_same_seed_same_metrics(tmp_path, agent, optimiser):
     runs = []
@@ -182,7 +236,8 @@ def test_warm_start_finalists_pick_the_most_robust_theta(tmp_path):
     finalists = record["finalists"]
     told = read(tmp_path / "optimiser.csv")[:6]
     assert [f["fitness"] for f in finalists] == sorted(float(r["fitness"]) for r in told)[:3]
-    key = [(f["sweep_falls"] == 0, f["sweep_mean_return"]) for f in finalists]
+    key = [(f["settle_sweep"]["falls"] == 0, f["settle_sweep"]["mean_return"]) for f in finalists]
+    assert all(f["settle_sweep"]["episodes"] == 10 for f in finalists)  # every reset settle, 1 to 10 ticks
     assert record["chosen"] == key.index(max(key))
     first_rl_episode = read(tmp_path / "episodes.csv")[6]
     chosen = finalists[record["chosen"]]["theta"]
@@ -218,7 +273,9 @@ def _train_cmd(out, config_file, *extra):
 
 def test_sigkilled_run_resumes_and_matches_an_uninterrupted_one(tmp_path):
     config = {k: v for k, v in TINY.items()}
-    config.update(steps=720, eval_every=120, checkpoint_every=120, agent="td3", optimiser="cmaes", seed=3)
+    # a short warm start (the quick preset, under it, would run 800 episodes), then TD3 over 2 subprocess envs
+    config.update(steps=720, eval_every=120, checkpoint_every=120, agent="td3", optimiser="cmaes", seed=3,
+                  bb_warmstart_episodes=4, bb_warmstart_finalists=2)
     config_file = tmp_path / "tiny.json"
     config_file.write_text(json.dumps(config))
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
@@ -272,7 +329,8 @@ def test_invalid_configurations_are_refused():
     ("optimiser_warmup_episodes", -1), ("bb_warmstart_episodes", -1), ("bb_warmstart_finalists", -1),
     ("video_seconds", -1.0), ("residual_scale", -0.2), ("optimiser_sigma", 0.0), ("optimiser_budget", 0),
     ("optimiser_restarts", 0), ("residual_form", "sideways"), ("profile", "windy"), ("eval_profile", "windy"),
-    ("bb_warmstart_profile", "windy"),
+    ("bb_warmstart_profile", "windy"), ("bb_finalists", -1), ("fall_penalty", -1.0),
+    ("fitness", "speed"), ("bb_resets", "sometimes"), ("theta0", "anywhere"),
 ])
 def test_a_bad_value_is_refused_naming_its_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -375,7 +433,7 @@ TINY_OVERRIDES = {  # what a test shrinks of a preset: budgets, episode length, 
 @pytest.mark.parametrize("agent", ["td3", "sac", "ppo", "none"])
 @pytest.mark.parametrize("optimiser", ["cmaes", "tbpsa", "bo"])
 def test_every_optimiser_with_every_agent_runs_under_both_presets(tmp_path, preset, agent, optimiser):
-    overrides = {**TINY_OVERRIDES, "n_envs": 1, "agent": agent, "optimiser": optimiser}
+    overrides = {**applicable(TINY_OVERRIDES, agent, optimiser), "n_envs": 1, "agent": agent, "optimiser": optimiser}
     config = resolve_config(preset, **overrides)
     assert config.optimiser_restarts == (PRESET_RESTARTS[preset] if optimiser == "cmaes" else 1)
     summary = Trainer(config, tmp_path, show_progress=False).run()

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import sys
-
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, with_limit, writable_path
 
 from arrl.controllers.gaits import GAITS
-from arrl.experiments.gait_search import FITNESSES, GaitSearchConfig
+from arrl.experiments.gait_search import GaitSearchConfig
 from arrl.learning.optimisers import OPTIMISERS
+from arrl.learning.scheduler import FITNESSES
 
 GAIT_CHOICES = (*GAITS, "none")  # "none": the base controller's balance alone, no gait
 SEARCH = GaitSearchConfig()  # the defaults of `arrl gait-search`
@@ -38,7 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_rollout)
 
-    p = subparsers.add_parser("gait-search", help="black-box search of theta' for one gait, zero residual")
+    p = subparsers.add_parser("gait-search", help="black-box search of theta' for one gait, zero residual "
+                                                  "(arrl train --agent none with these defaults)")
     p.add_argument("--gait", choices=GAIT_CHOICES[:-1], required=True)
     p.add_argument("--budget", type=bounded(limits.SEARCH_BUDGET), default=SEARCH.budget,
                    help=with_limit("candidates (episodes each)", limits.SEARCH_BUDGET))
@@ -57,6 +57,8 @@ def register(subparsers) -> None:
                    help=with_limit("rollout episodes of the chosen theta'", limits.EPISODES))
     p.add_argument("--from", dest="start", help="parameter file whose theta' is the first candidate")
     p.add_argument("--out", required=True, help="output parameter file (JSON)")
+    p.add_argument("--run-dir", help="keep the search's run folder here (checkpoints, CSV logs, finalists.json; "
+                                     "default: a temporary one, removed at the end)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_gait_search)
 
@@ -106,14 +108,7 @@ def cmd_gait_search(args) -> int:
                               fitness=args.fitness, fall_penalty=args.fall_penalty,
                               episodes_per_candidate=args.episodes_per_candidate, theta0=theta0,
                               finalists=args.finalists, verify_episodes=args.verify_episodes, sigma=args.sigma)
-
-    def progress(i, theta, fitness):
-        if not args.json:
-            print(f"\rcandidate {i + 1}/{config.budget}  fitness {fitness:9.2f}", end="", file=sys.stderr, flush=True)
-
-    result = run_gait_search(config, on_candidate=progress)
-    if not args.json:
-        print(file=sys.stderr)
+    result = run_gait_search(config, run_dir=args.run_dir, show_progress=not args.json)
     command = (f"arrl gait-search --gait {config.gait} --budget {config.budget} --seed {config.seed} "
                f"--optimiser {config.optimiser} --fitness {config.fitness} --fall-penalty {config.fall_penalty:g} "
                f"--episodes-per-candidate {config.episodes_per_candidate} --finalists {config.finalists} --verify-episodes {config.verify_episodes} "
@@ -123,7 +118,7 @@ def cmd_gait_search(args) -> int:
         "command": command, "optimiser": config.optimiser, "budget": config.budget, "seed": config.seed,
         "fitness": config.fitness, "fall_penalty": config.fall_penalty, "fitness_of_chosen": result["fitness"],
         "best_fitness": result["best_fitness"], "finalist_rank": result["finalist_rank"],
-        "candidates_without_fall": result["candidates_without_fall"]},
+        "candidates_without_fall": result["candidates_without_fall"], "run_dir": result["run_dir"]},
         settle_sweep=result["settle_sweep"], rollout=result["rollout"])
     result.pop("history")
     result.pop("config")

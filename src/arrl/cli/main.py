@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 from arrl.cli import biped, demo, deploy, quadruped, robot, sweep, train, transition
@@ -22,8 +23,23 @@ def build_parser() -> Parser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside a training run's own handler: the same clean stop as Ctrl-C, exit 143."""
+
+    exit_code = 143
+
+
+def _terminate(_signum, _frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    # a SIGTERM (a scheduler's stop) ends every command as Ctrl-C does, not with a traceback; a
+    # training run installs its own handlers, which checkpoint first
+    previous = signal.getsignal(signal.SIGTERM)
+    if previous is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         args = parser.parse_args(argv)
         if not getattr(args, "func", None):
@@ -44,8 +60,12 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt as error:  # TrainingInterrupted says where the checkpoint is
-        print(f"arrl: interrupted{': ' + one_line(error) if str(error) else ''}", file=sys.stderr)
+        print(f"arrl: {'terminated' if isinstance(error, Terminated) else 'interrupted'}"
+              f"{': ' + one_line(error) if str(error) else ''}", file=sys.stderr)
         return getattr(error, "exit_code", 130)
+    finally:
+        if previous is signal.SIG_DFL:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 if __name__ == "__main__":

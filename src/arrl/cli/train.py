@@ -8,19 +8,22 @@ from pathlib import Path
 from arrl import limits
 from arrl.controllers.gaits import GAITS
 from arrl.envs.bipedal import RESIDUAL_FORMS
+from arrl.experiments.evaluate import DEFAULT_SEED
 from arrl.learning.agents import AGENTS
-from arrl.learning.config import PRESETS
+from arrl.learning.config import DEFAULT_PRESET, PRESETS, applicable, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.cli.common import CliError, bounded, emit, with_limit
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "train", help="train ARRL / pure RL / pure black-box (no arguments: the quick preset)",
-        description="Without arguments: the quick preset (ARRL, PPO + CMA, Rose, additive residual, "
-                    "trained on randomised:0.1; about 30 min on 2 cores).",
+        "train", help=f"train ARRL / pure RL / pure black-box (no arguments: the {DEFAULT_PRESET} preset)",
+        description=f"Without arguments: the {DEFAULT_PRESET} preset (ARRL, PPO + CMA, Rose, additive residual, "
+                    "trained on randomised:0.1; about 30 min on 2 cores). A preset's values that do not apply to "
+                    "the chosen family (--agent none, --optimiser none) are left out; a --config value the "
+                    "family contradicts is refused.",
     )
-    p.add_argument("--preset", choices=tuple(PRESETS), help="base settings (default quick)")
+    p.add_argument("--preset", choices=tuple(PRESETS), help=f"base settings (default {DEFAULT_PRESET})")
     p.add_argument("--agent", help=f"{' | '.join(AGENTS)} | none | module:Class (any SB3-API agent)")
     p.add_argument("--optimiser", choices=(*OPTIMISERS, "none"))
     p.add_argument("--gait", choices=GAITS)
@@ -50,7 +53,7 @@ def register(subparsers) -> None:
     p.add_argument("--profile", help="reality-gap profile (default: the run's evaluation profile); "
                                      "nominal, randomised:R, or a fixed one of arrl/robots/profiles.toml")
     p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5, help=with_limit("episodes", limits.EPISODES))
-    p.add_argument("--seed", type=bounded(limits.SEED), default=12345,
+    p.add_argument("--seed", type=bounded(limits.SEED), default=DEFAULT_SEED,
                    help=with_limit("seed of the first fresh episode", limits.SEED))
     p.add_argument("--progressive", action="store_true",
                    help="deploy progressively (paper eqs. 8-9): ramp A, then the residual, with the graceful stop")
@@ -58,7 +61,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_evaluate)
 
 
-# options of ``arrl train`` that set a TrainConfig field of the same name
+# options of ``arrl train`` that set a TrainConfig field of the same name (and --steps, which a resume may grow)
 _FIELD_OPTIONS = ("agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs")
 
 
@@ -67,17 +70,15 @@ def _resume_config(args):
     import dataclasses
 
     from arrl.experiments.policy import load_run_config
-    from arrl.learning.config import resolve_config
 
     config = load_run_config(args.out)
     explicit = {name: getattr(args, name) for name in _FIELD_OPTIONS if getattr(args, name) is not None}
     source = {name: f"--{name.replace('_', '-')} {value}" for name, value in explicit.items()}
     asked = dict(explicit)
     if args.preset or args.config:  # what the preset and file set, with the options on top
-        from arrl.learning.config import PRESETS
-
-        resolved = resolve_config(args.preset or "quick", args.config, **explicit).to_dict()
-        for name in PRESETS[args.preset] if args.preset else ():
+        resolved = resolve_config(args.preset or DEFAULT_PRESET, args.config, **explicit).to_dict()
+        preset = applicable(PRESETS[args.preset], resolved["agent"], resolved["optimiser"]) if args.preset else {}
+        for name in preset:
             source.setdefault(name, f"{name} {resolved[name]} (from --preset {args.preset})")
         for name in json.loads(Path(args.config).read_text()) if args.config else ():
             source[name] = source.get(name) if name in explicit else f"{name} {resolved[name]} (from --config)"
@@ -97,8 +98,6 @@ def _resume_config(args):
 
 
 def cmd_train(args) -> int:
-    from arrl.learning.config import resolve_config
-
     if args.config and not Path(args.config).is_file():
         raise CliError(f"--config {args.config!r}: file not found")
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
@@ -110,10 +109,10 @@ def cmd_train(args) -> int:
             raise CliError(f"--resume: --out {args.out!r} holds no run (no config.json)")
         config = _resume_config(args)
     else:
-        config = resolve_config(args.preset or "quick", args.config, agent=args.agent, optimiser=args.optimiser,
-                                gait=args.gait, steps=args.steps, seed=args.seed, residual_form=args.residual_form,
-                                profile=args.profile, eval_profile=args.eval_profile, n_envs=args.n_envs)
-    out = args.out or f"runs/{args.preset or 'quick'}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
+        options = {name: getattr(args, name) for name in (*_FIELD_OPTIONS, "steps")}
+        config = resolve_config(args.preset or DEFAULT_PRESET, args.config, **options)
+    preset = args.preset or DEFAULT_PRESET
+    out = args.out or f"runs/{preset}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
     if not args.resume and Path(out, "config.json").exists():
         raise CliError(f"{out} already holds a run; use --resume or another --out")
     from arrl.experiments.training import train_and_report

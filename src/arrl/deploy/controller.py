@@ -2,8 +2,8 @@
 
 :class:`DeployController` rebuilds, from a :class:`~arrl.deploy.spec.DeploySpec`, the controller
 the policy was trained with (the base controller of paper section III-B, the residual in its
-additive or integrated form, section III-C) and turns one :class:`~arrl.deploy.robot.RobotReading`
-per control step into one :class:`~arrl.deploy.robot.LegCommand`:
+additive or integrated form, section III-C) and turns one :class:`~arrl.robot.interface.RobotReading`
+per control step into one :class:`~arrl.robot.interface.LegCommand`:
 
     observation -> policy -> a (clipped to [-1, 1]) -> residual weight x a -> base controller
     (gait with A x amplitude weight, PD gains x pd weight) -> joint targets -> limits -> command
@@ -14,7 +14,7 @@ Safety stops (:class:`SafetyConfig`) are checked on every reading, before anythi
   ``joint_margin``, rates past ``max_rate``), older than ``silence_timeout_s``, or with
   |e_pitch| past ``pitch_error_limit``: the zero-torque damping command, from then on;
 - |e_pitch| past ``stop_pitch_error``, a stop request, or ``time_limit_s``: the graceful stop
-  (:mod:`arrl.deploy.progressive`), then the stance, and the run ends.
+  (:mod:`arrl.modes.progressive`), then the stance, and the run ends.
 
 The same code runs on the simulator and over LCM (:mod:`arrl.deploy.loop`).
 """
@@ -26,17 +26,11 @@ from typing import Callable
 
 import numpy as np
 
-from arrl.controllers.base_controller import (
-    STATE_JOINT_INDEX,
-    THETA_NAMES,
-    BaseController,
-    BaseControllerConfig,
-    as_theta,
-)
-from arrl.deploy.progressive import DeploymentSchedule, ProgressiveConfig, RampedGait
-from arrl.deploy.robot import CommandLimits, LegCommand, RobotReading
+from arrl.controllers.base_controller import BaseControllerConfig
 from arrl.deploy.spec import DeploySpec
-from arrl.robot.attitude import rpy_rates_scalar
+from arrl.modes.progressive import ProgressiveConfig
+from arrl.modes.walk import ResidualConfig, WalkController
+from arrl.robot.interface import CommandLimits, LegCommand, RobotReading
 from arrl.robot.params import MINI_CHEETAH
 
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -80,15 +74,6 @@ class StepInfo:
     observation: np.ndarray | None = None
 
 
-class _RampedBaseController(BaseController):
-    """pi_theta' whose gait generator draws amplitude ``fraction * A`` (progressive deployment)."""
-
-    def __init__(self, gait, theta, config, params, dt):
-        super().__init__(gait, theta, config, params, dt)
-        if self._gait is not None:
-            self._gait = RampedGait(self.gait, self.geometry, dt, config.omega_min, stance=self._hind_stance)
-
-
 class DeployController:
     """The bipedal walking controller of an export, step by step (see the module docstring).
 
@@ -106,19 +91,12 @@ class DeployController:
         self.safety = safety
         self.limits = CommandLimits.from_spec(spec, safety.damping_kd)
         self.n_ticks = spec.ticks_per_step
-        self.base = _RampedBaseController(spec.gait if spec.base_controller else None, None,
-                                          BaseControllerConfig(**_controller_config(spec.controller)),
-                                          MINI_CHEETAH, spec.physics_dt)
-        self.theta = as_theta(spec.theta, self.base.gait) if spec.base_controller else np.zeros(len(THETA_NAMES))
-        self._stance = self.base.stance_targets()  # front legs' rest (abad, hip, knee x 2) first
-        self.schedule = DeploymentSchedule(progressive, spec.policy_dt, safety.stop_seconds)
-        self._obs_low = np.asarray(spec.observation_low, np.float32)
-        self._obs_high = np.asarray(spec.observation_high, np.float32)
-        self._kp = np.full(12, spec.kp)
-        self._kd = np.full(12, spec.kd)
-        self._action = np.zeros(8)
-        self._hind_offset = np.zeros(4)
-        self._pd_weight = 1.0
+        self.walker = WalkController(
+            spec.gait, spec.theta, ResidualConfig.of(spec, spec.residual_scale),
+            BaseControllerConfig(**_controller_config(spec.controller)), MINI_CHEETAH, spec.physics_dt,
+            spec.ticks_per_step, spec.kp, spec.kd, spec.observation_low, spec.observation_high,
+            spec.observe_gait_state, progressive, safety.stop_seconds, base_controller=spec.base_controller)
+        self.schedule = self.walker.schedule
         self.fault: str | None = None
         self.stop_reason: str | None = None
         self.started_at: float | None = None
@@ -130,12 +108,8 @@ class DeployController:
         reason = self.implausible(reading)
         if reason:
             raise ValueError(f"cannot start on this reading: {reason}")
-        self.base.set_theta(self.theta)
-        self._pd_weight = 1.0
-        self.base.reset(pitch_ref=float(reading.rpy[1]))
-        self.pitch_ref = self.base.pitch_ref
-        self._hind_offset[:] = 0.0
-        self.schedule.reset()
+        self.walker.start(float(reading.rpy[1]))
+        self.pitch_ref = self.walker.pitch_ref
         self.fault = self.stop_reason = None
         self.started_at = float(reading.time)
 
@@ -143,7 +117,7 @@ class DeployController:
         """The graceful stop, from the next step on."""
         if self.stop_reason is None:
             self.stop_reason = reason
-        self.schedule.stop()
+        self.walker.request_stop()
 
     def emergency_stop(self, reason: str = "emergency stop request") -> None:
         """Damping from the next command on, for good."""
@@ -187,16 +161,8 @@ class DeployController:
 
     # --- one step -------------------------------------------------------------------------
     def observation(self, reading: RobotReading) -> np.ndarray:
-        """The policy's input as the env built it: rpy, omega, the 8 joints (+ hind offsets, gait clock)."""
-        parts = [reading.rpy, reading.omega_world, reading.q[STATE_JOINT_INDEX]]
-        if self.spec.observe_gait_state:
-            gait = self.base.gait_generator
-            phase = 2 * np.pi * gait.tick_in_cycle / max(gait.cycle_ticks, 1) if gait is not None else 0.0
-            parts += [self._hind_offset, [np.sin(phase), np.cos(phase)]]
-        obs = np.concatenate(parts).astype(np.float32)
-        if not np.isfinite(obs).all():
-            obs = np.nan_to_num(obs, nan=0.0)
-        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
+        """The policy's input as the env built it (:meth:`WalkController.observation`)."""
+        return self.walker.observation(reading)
 
     def step(self, reading: RobotReading) -> tuple[LegCommand, StepInfo]:
         """This period's command from this period's reading."""
@@ -211,50 +177,14 @@ class DeployController:
                 self.request_stop(f"|e_pitch| {abs(e_pitch):.2f} rad past {s.stop_pitch_error}")
             elif s.time_limit_s is not None and reading.time - self.started_at >= s.time_limit_s - 1e-9:
                 self.request_stop(f"time limit {s.time_limit_s:g} s")
-        _, pitch_rate, _ = rpy_rates_scalar(reading.omega_world, reading.rpy)
-        weights = self.schedule.update(e_pitch, -pitch_rate)
-        obs = self.observation(reading)
-        a = self._action
-        a[:] = 0.0
-        a[: self.spec.action_dim] = np.asarray(self.policy(obs), float).reshape(-1)
-        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
-        executed = a * weights.residual if weights.residual != 1.0 else a.copy()
-        targets = self._base_targets(reading, executed, weights)
-        command, clipped = self.limits.clip(LegCommand(targets, self._kp, self._kd), reading)
-        mode = "stopped" if self.schedule.stopped else "stopping" if self.schedule.stopping else "run"
-        info = StepInfo(a.copy(), executed, self.base.limit_hit, clipped, weights.as_tuple(), mode, self.stop_reason, obs)
+        walker = self.walker
+        obs = walker.observation(reading)
+        targets, a = walker.step(reading, self.policy(obs))
+        command, clipped = self.limits.clip(walker.command(targets), reading)
+        mode = "stopped" if walker.stopped else "stopping" if walker.stopping else "run"
+        info = StepInfo(a, walker.executed_action, walker.limit_hit, clipped, walker.weights.as_tuple(), mode,
+                        self.stop_reason, obs)
         return command, info
-
-    def _base_targets(self, reading: RobotReading, a: np.ndarray, weights) -> np.ndarray:
-        spec, base = self.spec, self.base
-        gait = base.gait_generator
-        if gait is not None:
-            gait.fraction = weights.amplitude
-            ramping_dx = self.schedule.config is not None and self.schedule.config.ramp_step_length
-            gait.stance_blend = weights.amplitude if self.schedule.stopping or ramping_dx else 1.0
-        if weights.pd != self._pd_weight:  # PD gains act at once; A, omega and dx keep their cycle
-            theta = self.theta.copy()
-            theta[2:6] *= weights.pd
-            base.set_theta(theta)
-            self._pd_weight = weights.pd
-        targets = self._residual_targets(reading, a, weights)
-        if self.schedule.stopping:  # the front legs' accumulated PD offset fades with the PD weight too
-            targets[:, :6] = self._stance[:6] + weights.pd * (targets[:, :6] - self._stance[:6])
-        return targets
-
-    def _residual_targets(self, reading: RobotReading, a: np.ndarray, weights) -> np.ndarray:
-        spec, base = self.spec, self.base
-        scale = spec.residual_scale
-        front = scale * spec.front_action_gain * a[:4]
-        if spec.residual_form == "additive":
-            hind = scale * spec.hind_action_gain * a[4:]
-            return base.step(reading, self.n_ticks, hind_offset=hind, front_target=front)
-        limit = spec.hind_offset_limit
-        offset = self._hind_offset + scale * spec.hind_offset_gain * a[4:]
-        self._hind_offset = np.minimum(np.maximum(offset, -limit), limit)
-        # the offsets integrate past residuals: a graceful stop fades them with the residual's weight
-        fade = weights.residual if self.schedule.stopping else 1.0
-        return base.step(reading, self.n_ticks, front, self._hind_offset * fade if fade != 1.0 else self._hind_offset)
 
 
 def _controller_config(values: dict) -> dict:

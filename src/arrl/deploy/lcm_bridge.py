@@ -32,8 +32,9 @@ from typing import Callable
 import numpy as np
 
 from arrl.deploy.lcm_types import leg_control_command_lcmt, leg_control_data_lcmt, state_estimator_lcmt
-from arrl.deploy.robot import N_JOINTS, CommandLimits, LegCommand, RobotReading
+from arrl.robot.interface import N_JOINTS, CommandLimits, LegCommand, RobotReading, RobotState
 from arrl.robot.attitude import rpy_scalar
+from arrl.robot.params import MINI_CHEETAH
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=255"  # LCM's default multicast provider
 
@@ -47,6 +48,7 @@ class LcmBridgeConfig:
     data_channel: str = "leg_control_data"
     state_channel: str = "state_estimator"
     control_period: float = 0.02  # s between commands: 50 Hz
+    leg_tick: float = 0.002  # s, the robot's leg-controller tick (Cheetah-Software: 500 Hz); it holds a command's first row
     encoder_offset: tuple[float, ...] = (0.0,) * N_JOINTS  # rad, measured minus true joint angle (calibration)
     handle_timeout_ms: int = 2  # receive thread's wait per handle call
 
@@ -94,6 +96,11 @@ class LcmRobot:
         self.config = config
         self.limits = limits
         self.control_period = config.control_period
+        self.dt = config.leg_tick
+        self.params = MINI_CHEETAH  # the robot the bridge speaks to (kinematics, limits)
+        from arrl.controllers.mpc.legs import LegKinematics  # the feet of the estimate
+
+        self._legs = LegKinematics(self.params)
         self.clock = clock
         try:
             self.lc = lc if lc is not None else lcm.LCM(config.url)
@@ -155,13 +162,27 @@ class LcmRobot:
         now = self.clock()
         quat = np.asarray(state.quat, float)
         norm = float(np.linalg.norm(quat)) if np.all(np.isfinite(quat)) else np.nan
+        q, qd = np.asarray(data.q, float) - self._offset, np.asarray(data.qd, float)
+        omega_world = np.asarray(state.omegaWorld, float)
+        estimate = None
         if np.isfinite(norm) and 0.9 < norm < 1.1:
-            rpy = np.array(rpy_scalar(quat_to_matrix(quat / norm)))
+            rot = np.array(quat_to_matrix(quat / norm))
+            rpy = np.array(rpy_scalar(rot.tolist()))
+            estimate = self._estimate(now, state, data, quat / norm, rot, rpy, omega_world, q, qd)
         else:  # not a rotation: the reading is implausible, the controller's check damps
             rpy = np.full(3, np.nan)
-        return RobotReading(time=now, rpy=rpy, omega_world=np.asarray(state.omegaWorld, float),
-                            q=np.asarray(data.q, float) - self._offset, qd=np.asarray(data.qd, float),
-                            age=now - fresh)
+        return RobotReading(time=now, rpy=rpy, omega_world=omega_world, q=q, qd=qd, age=now - fresh,
+                            estimate=estimate)
+
+    def _estimate(self, now, state, data, quat, rot, rpy, omega_world, q, qd) -> RobotState:
+        """The state estimator's full state (Cheetah-Software's ``state_estimator_lcmt``: position,
+        velocity, attitude, rates) with the feet from the leg kinematics; no contacts, no falls."""
+        base_pos = np.asarray(state.p, float)
+        feet = base_pos + self._legs.foot_positions(q.reshape(4, 3)) @ rot.T
+        values = (base_pos, np.asarray(state.vWorld, float), omega_world, np.asarray(state.omegaBody, float), q, qd)
+        return RobotState(now, base_pos, np.asarray(quat, float), rot, rpy, values[1], omega_world, values[3], q, qd,
+                          np.asarray(data.tau_est, float), feet, None, None, False,
+                          bool(all(np.all(np.isfinite(v)) for v in values)))
 
     def set_guard(self, guard: Callable[[RobotReading], str | None]) -> None:
         """Run ``guard`` on every new reading from now on; a reason it returns latches damping."""

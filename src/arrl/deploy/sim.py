@@ -1,4 +1,4 @@
-"""The MuJoCo simulator as a :class:`~arrl.deploy.robot.Robot`, under any reality-gap profile.
+"""The MuJoCo simulator as a :class:`~arrl.robot.interface.Robot`, under any reality-gap profile.
 
 :class:`SimulatedRobot` starts each episode exactly as the training env does (the same profile
 draw, spawn in the bipedal stance and settle, from the same seed: it calls the env's own reset)
@@ -10,10 +10,7 @@ same numbers. Importing this module pulls in MuJoCo and gymnasium, not torch.
 
 from __future__ import annotations
 
-
-import numpy as np
-
-from arrl.deploy.robot import LegCommand, RobotReading
+from arrl.robot.interface import LegCommand, RobotReading
 from arrl.deploy.spec import DeploySpec
 
 
@@ -36,7 +33,6 @@ class SimulatedRobot:
         self.robot = self.env.robot
         self.control_period = spec.policy_dt
         self.max_steps = config.max_steps
-        self._gains = None
         self._state = None
         self.true = None
         self.steps = 0
@@ -51,7 +47,6 @@ class SimulatedRobot:
         self._state = self.env.sensor_state
         self.true = self.robot.true_state()
         self._x0 = float(self.true.base_pos[0])
-        self._gains = (self.spec.kp, self.spec.kd)  # the reset holds the stance with the default gains
         self.steps = 0
 
     def read(self) -> RobotReading:
@@ -59,15 +54,8 @@ class SimulatedRobot:
         return RobotReading(time=self.steps * self.control_period, rpy=s.rpy, omega_world=s.omega_world, q=s.q, qd=s.qd)
 
     def send(self, command: LegCommand) -> None:
-        """Play the command's rows, one per physics tick (qd_des and tau_ff must be zero: position mode)."""
-        if np.any(command.qd_des) or np.any(command.tau_ff):
-            raise ValueError("the simulated robot plays position-mode commands only (qd_des = tau_ff = 0)")
-        kp, kd = command.kp, command.kd
-        if self._gains is None or not (np.array_equal(kp, np.broadcast_to(self._gains[0], kp.shape))
-                                       and np.array_equal(kd, np.broadcast_to(self._gains[1], kd.shape))):
-            self.robot.set_gains(kp, kd)
-            self._gains = (kp.copy(), kd.copy())
-        self.robot.send(command.q_des)
+        """Play the command's rows, one per physics tick, on the profiled robot."""
+        self.robot.send(command)
         self.steps += 1
         self.true = self.robot.true_state()
         self._state = self.robot.read_state(self.true)

@@ -42,13 +42,13 @@ from arrl.controllers.base_controller import (
 )
 from arrl.controllers.gaits import check_gait
 from arrl.envs import EPISODE_STEPS
+from arrl.modes.walk import RESIDUAL_FORMS, ResidualConfig, WalkController
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
 from arrl.robot.poses import biped_stance
 from arrl.robots.sim_robot import SimRobot
 
 RESET_MODES = ("stance", "transition")
-RESIDUAL_FORMS = ("additive", "integrated")
 OBSERVATION_NAMES = ("roll", "pitch", "yaw", "omega_x", "omega_y", "omega_z") + STATE_JOINTS
 MAX_ANGULAR_SPEED = 100.0  # rad/s, observation bound; only a diverging simulation gets there
 
@@ -116,6 +116,45 @@ class BipedalWalkConfig:
         return 0.2 if self.base_controller else 1.0
 
 
+def observation_high(config: BipedalWalkConfig) -> np.ndarray:
+    """The observation's upper bounds (the lower ones are their negatives), float32."""
+    # joints may overshoot their hard limits a little in contact: bound them with a margin
+    joint_bound = np.abs(config.params.joint_ranges[STATE_JOINT_INDEX]).max(axis=1) + 0.5
+    high = np.concatenate([[np.pi] * 3, [MAX_ANGULAR_SPEED] * 3, joint_bound]).astype(np.float32)
+    if config.observe_gait_state:
+        high = np.concatenate([high, [config.hind_offset_limit] * 4, [1.0, 1.0]]).astype(np.float32)
+    return high
+
+
+def walk_controller(config: BipedalWalkConfig, theta=None, progressive=None, stop_seconds: float = 2.0) -> WalkController:
+    """The bipedal walking controller of this task (its residual, gains and observation), on any robot.
+
+    ``theta`` None: the config's (or the middle of the ranges); ``progressive`` None: direct deployment.
+    """
+    gait = config.gait if config.base_controller else None
+    if theta is None:
+        theta = mid_theta(config.gait) if config.theta is None else config.theta
+    high = observation_high(config)
+    dt = config.model_options.timestep
+    return WalkController(
+        gait, as_theta(theta, config.gait), ResidualConfig.of(config, config.effective_residual_scale),
+        config.controller, config.params, dt, max(1, int(round(config.policy_dt / dt))),
+        config.model_options.default_kp, config.model_options.default_kd, -high, high, config.observe_gait_state,
+        progressive, stop_seconds, base_controller=config.base_controller)
+
+
+def reward_terms(config: BipedalWalkConfig, state, x_start: float, action, limit_hit: bool) -> dict:
+    """The named terms of the reward (paper eq. 3) of a step of a walk that started at ``x_start``."""
+    c = config
+    return {
+        "height": c.height_weight * state.height,
+        "front_action": -c.front_action_weight * float(np.abs(action[:4]).max()),
+        "distance": c.distance_weight * (float(state.base_pos[0]) - x_start),
+        "cost_l": -c.limit_cost * limit_hit,
+        "alive": c.alive_bonus,
+    }
+
+
 class BipedalWalkEnv(gym.Env):
     """The robot on its hind legs and sticks, walking forward under pi_theta' plus a residual policy.
 
@@ -141,17 +180,11 @@ class BipedalWalkEnv(gym.Env):
         self.base_controller_on = config.base_controller
         self.residual_scale = config.effective_residual_scale
         self._theta = mid_theta(config.gait) if config.theta is None else as_theta(config.theta, config.gait)
-        self.controller = BaseController(self.gait, None, config.controller, config.params, self.sim.dt)
         n_action = 6 if config.hind_hips_only else 8
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_action,), np.float32)
-        # joints may overshoot their hard limits a little in contact: bound them with a margin
-        joint_bound = np.abs(config.params.joint_ranges[STATE_JOINT_INDEX]).max(axis=1) + 0.5
-        high = np.concatenate([[np.pi] * 3, [MAX_ANGULAR_SPEED] * 3, joint_bound]).astype(np.float32)
-        if config.observe_gait_state:
-            high = np.concatenate([high, [config.hind_offset_limit] * 4, [1.0, 1.0]]).astype(np.float32)
+        high = observation_high(config)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
-        self._action = np.zeros(8)
-        self._hind_offset = np.zeros(4)
+        self.walker = walk_controller(config, self._theta)  # direct deployment: every weight 1
         self._state = None  # what the sensors report (controller and policy)
         self._true_pitch_ref = 0.0
         self._x_start = 0.0
@@ -174,12 +207,17 @@ class BipedalWalkEnv(gym.Env):
         the next theta'; this gives that next episode the new theta' all the same."""
         if self._state is None or self._steps:
             raise RuntimeError("apply_theta_now() only between reset() and the first step()")
-        self.controller.set_theta(self._theta if self.base_controller_on else np.zeros_like(self._theta))
-        self.controller.reset(pitch_ref=self.controller.pitch_ref)
+        self.walker.set_theta(self._theta)
+        self.walker.start(self.walker.pitch_ref)
+
+    @property
+    def controller(self) -> BaseController:
+        """The base controller pi_theta' of the walking controller."""
+        return self.walker.base
 
     @property
     def pitch_ref(self) -> float:
-        return self.controller.pitch_ref
+        return self.walker.pitch_ref
 
     @property
     def settle_range(self) -> range:
@@ -190,35 +228,29 @@ class BipedalWalkEnv(gym.Env):
     @property
     def hind_offset(self) -> np.ndarray:
         """The policy's hind offsets (RR_hip, RL_hip, RR_knee, RL_knee), rad."""
-        return self._hind_offset.copy()
+        return self.walker.hind_offset
 
     # --- gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """New episode. ``options={"settle_ticks": n}`` fixes the stance reset's settle instead of drawing it;
-        ``options={"from_current_state": True}`` starts walking from wherever the simulator is (the robot
-        just stood up on it, as in the multi-modal demo) without respawning."""
+        """New episode. ``options={"settle_ticks": n}`` fixes the stance reset's settle instead of drawing it."""
         super().reset(seed=seed)
         options = options or {}
-        settle = options.get("settle_ticks")
-        kp, kd = self.config.model_options.default_kp, self.config.model_options.default_kd
-        if options.get("from_current_state"):
-            self.robot.set_gains(kp, kd)
-            info = {}
+        unknown = sorted(set(options) - {"settle_ticks"})
+        if unknown:
+            raise ValueError(f"unknown reset options {', '.join(unknown)}; the env knows settle_ticks")
+        self.robot.new_episode(self.np_random)  # this episode's robot (nominal: nothing drawn)
+        if self.config.reset_mode == "transition":
+            info = self._stand_up_from_quadruped()
         else:
-            self.robot.new_episode(self.np_random)  # this episode's robot (nominal: nothing drawn)
-            if self.config.reset_mode == "transition":
-                info = self._stand_up_from_quadruped()
-            else:
-                info = self._spawn_in_stance(settle)
+            info = self._spawn_in_stance(options.get("settle_ticks"))
         true = self.robot.true_state()
         self._state = self.robot.read_state(true)
-        self.controller.set_theta(self._theta if self.base_controller_on else np.zeros_like(self._theta))
-        self.controller.reset(pitch_ref=self._state.pitch)  # the pitch the sensors read when the stand-up ended
+        self.walker.set_theta(self._theta)
+        self.walker.start(self._state.pitch)  # the pitch the sensors read when the stand-up ended
         self._true_pitch_ref = true.pitch
-        self._hind_offset[:] = 0.0
         self._x_start = float(true.base_pos[0])
         self._steps = 0
-        return self._observation(), {"pitch_ref": self.controller.pitch_ref, "x": self._x_start,
+        return self._observation(), {"pitch_ref": self.walker.pitch_ref, "x": self._x_start,
                                      "latency_steps": self.robot.latency_steps, **info}
 
     def _spawn_in_stance(self, settle: int | None = None) -> dict:
@@ -245,26 +277,15 @@ class BipedalWalkEnv(gym.Env):
 
     def step(self, action):
         c = self.config
-        a = self._action
-        a[: self.action_space.shape[0]] = np.asarray(action, float).reshape(-1)
-        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
-        scale = self.residual_scale
-        front = scale * c.front_action_gain * a[:4]
-        if c.residual_form == "additive":
-            hind = scale * c.hind_action_gain * a[4:]
-            targets = self.controller.step(self._state, self.ticks_per_step, hind_offset=hind, front_target=front)
-        else:
-            offset = self._hind_offset + scale * c.hind_offset_gain * a[4:]
-            self._hind_offset = np.minimum(np.maximum(offset, -c.hind_offset_limit), c.hind_offset_limit)
-            targets = self.controller.step(self._state, self.ticks_per_step, front, self._hind_offset)
-        self.robot.send(targets)
+        targets, a = self.walker.step(self._state, action)
+        self.robot.send(self.walker.command(targets))
         self._steps += 1
         state = self.robot.true_state()
         self._state = self.robot.read_state(state)
 
         x = float(state.base_pos[0])
         distance = x - self._x_start
-        terms = self.reward_terms(state, a, self.controller.limit_hit)
+        terms = self.reward_terms(state, a, self.walker.limit_hit)
         reward = float(sum(terms.values()))
         pitch_error = state.pitch - self._true_pitch_ref
         terminated = self.has_fallen(state)
@@ -275,7 +296,7 @@ class BipedalWalkEnv(gym.Env):
             "x": x,
             "height": state.height,
             "pitch_error": pitch_error,
-            "limit_hit": self.controller.limit_hit,
+            "limit_hit": self.walker.limit_hit,
             "fallen": state.fallen,
             "finite": state.finite,
             "steps": self._steps,
@@ -287,14 +308,7 @@ class BipedalWalkEnv(gym.Env):
         """The named terms of the reward (paper eq. 3) of a step that ended in the true ``state``:
         ``action`` is the clipped RL action of the step (8,), ``limit_hit`` whether a target reached
         its range. The deployment runtime scores its simulated episodes with it as well."""
-        c = self.config
-        return {
-            "height": c.height_weight * state.height,
-            "front_action": -c.front_action_weight * float(np.abs(action[:4]).max()),
-            "distance": c.distance_weight * (float(state.base_pos[0]) - self._x_start),
-            "cost_l": -c.limit_cost * limit_hit,
-            "alive": c.alive_bonus,
-        }
+        return reward_terms(self.config, state, self._x_start, action, limit_hit)
 
     def has_fallen(self, state) -> bool:
         """The episode's end (a fall): |pitch - pitch_ref| past the limit, the torso too low, or physics diverged."""
@@ -307,41 +321,8 @@ class BipedalWalkEnv(gym.Env):
         """What the sensors reported at the last reset or step: the controller's and the policy's input."""
         return self._state
 
-    def graceful_stop(self, seconds: float = 2.0, on_step=None) -> np.ndarray:
-        """Graceful stop (paper section III-E): bring walking to rest before the robot goes back onto four legs.
-
-        Over ``seconds`` the gait's swing, the policy's hind offsets and the PD balance terms
-        fade linearly to zero (targets blend from pi_theta' toward the stance), the residual is
-        off. Returns the last joint targets (12,), to hand to the bipedal -> quadruped transition.
-        ``on_step`` is called after every policy step (video frames).
-        """
-        if not seconds > 0:
-            raise ValueError(f"seconds must be positive, got {seconds}")
-        stance = self.controller.stance_targets()
-        n_steps = max(1, int(round(seconds / (self.ticks_per_step * self.sim.dt))))
-        targets = stance[None]
-        for k in range(n_steps):
-            weight = 1.0 - (k + 1) / n_steps  # of everything walking adds to the stance
-            walking = self.controller.step(self._state, self.ticks_per_step, None, self._hind_offset)
-            targets = stance + weight * (walking - stance)
-            self.robot.send(targets)
-            self._state = self.robot.read_state()
-            if on_step is not None:
-                on_step()
-        return targets[-1].copy()
-
     def _observation(self) -> np.ndarray:
-        s = self._state
-        obs = np.concatenate([s.rpy, s.omega_world, s.q[STATE_JOINT_INDEX]])
-        if self.config.observe_gait_state:
-            gait = self.controller.gait_generator
-            phase = 2 * np.pi * gait.tick_in_cycle / max(gait.cycle_ticks, 1) if gait is not None else 0.0
-            obs = np.concatenate([obs, self._hind_offset, [np.sin(phase), np.cos(phase)]])
-        obs = obs.astype(np.float32)
-        if not np.isfinite(obs).all():
-            obs = np.nan_to_num(obs, nan=0.0)
-        space = self.observation_space
-        return np.minimum(np.maximum(obs, space.low, out=obs), space.high, out=obs)
+        return self.walker.observation(self._state)
 
     def render(self):
         if self.render_mode != "rgb_array":

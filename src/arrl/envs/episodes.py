@@ -24,7 +24,7 @@ def run_episode(env, policy: Policy | None = None, seed: int | None = None, sett
     """One episode; ``policy`` maps an observation to an RL action (None: zero, pi_theta' alone).
 
     ``seed`` None continues the env's random stream; ``settle_ticks`` fixes the stance reset's
-    settle; ``options`` go to ``reset`` as well (the demo walks ``from_current_state``).
+    settle; ``options`` go to ``reset`` as well.
     ``on_step(env, info)`` runs after every step (video frames). ``max_steps`` ends the episode
     early without a fall.
     """

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
-from arrl.envs.episodes import run_episode
-from arrl.modes.transition import biped_to_quad, quad_to_biped, settle_in_stance
+from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
+from arrl.sim.stance import settle_in_stance
 
 # the shipped default: a theta' found by `arrl gait-search` (command and figures in assets/theta/README.md)
 DEFAULT_PARAMS = Path(__file__).resolve().parents[1] / "assets" / "theta" / "sine.json"  # package data
@@ -45,20 +44,18 @@ class DemoConfig:
 
 
 def load_walker(policy_run: str | Path | None = None, params_file: str | Path | None = None):
-    """(bipedal env, policy or None, description) from a run folder or a theta' JSON file."""
+    """(env config, theta', policy or None, description) from a run folder or a theta' JSON file."""
     if policy_run is not None:
         from arrl.experiments.policy import load_best
 
         config, env, policy = load_best(policy_run, profile="nominal")  # the demo's robot is the nominal one
-        return env, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
+        return env.config, env.theta, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
     path = Path(params_file) if params_file is not None else DEFAULT_PARAMS
-    from arrl.envs.bipedal import BipedalWalkEnv
+    from arrl.envs.bipedal import BipedalWalkConfig
     from arrl.experiments.rollout import read_params_file
 
     gait, theta = read_params_file(path)
-    env = BipedalWalkEnv(gait=gait)
-    env.set_theta(theta)
-    return env, None, {"source": str(path), "family": "base controller", "gait": gait}
+    return BipedalWalkConfig(gait=gait), theta, None, {"source": str(path), "family": "base controller", "gait": gait}
 
 
 class _Recorder:
@@ -78,7 +75,10 @@ class _Recorder:
         self._frames = FrameClock(1.0 / fps)
         self.mode = MODES[0]
 
-    def sample(self, _sim=None) -> None:
+    def switch(self, mode: str) -> None:
+        self.mode = mode
+
+    def sample(self) -> None:
         self.sim.check_stable()
         state = self.sim.state()
         nose = state.base_rot[:, 0]
@@ -93,70 +93,44 @@ class _Recorder:
             self._renderer.close()
 
 
+def demo_modes(config: DemoConfig, walker, policy=None, env_config=None) -> list:
+    """The demo's mode sequence (see :mod:`arrl.modes.machine`); ``env_config`` gives the walk its
+    fall criterion and its reward (paper eq. 3), as in training."""
+    walk = {}
+    if env_config is not None:
+        from arrl.envs.bipedal import reward_terms
+
+        def reward(state, x_start, action, limit_hit):
+            return sum(reward_terms(env_config, state, x_start, action, limit_hit).values())
+
+        walk = {"pitch_limit": env_config.pitch_limit, "min_height": env_config.min_height, "reward": reward}
+    return [
+        Trot("trot", config.trot_speed, config.trot_distance, config.trot_timeout, config.sample_seconds),
+        StopTrot("stop", config.stop_timeout, config.sample_seconds),
+        StandUp("to_biped"),
+        Walk(walker, policy, "walk", config.walk_seconds, **walk),
+        Kneel("to_quad", policy),
+        Trot("trot_on", config.trot_speed, None, config.trot_on_seconds, config.sample_seconds, after="to_quad"),
+    ]
+
+
 def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=None, video=None,
              figure=None, log=None) -> dict:
-    """Run every phase on one simulator; ``log(line)`` hears each phase as it ends."""
-    env, policy, source = load_walker(policy_run, params_file)
-    sim = env.sim
-    rng = np.random.default_rng(config.seed)
+    """Run every mode on one simulator; ``log(line)`` hears each mode as it ends."""
+    from arrl.envs.bipedal import walk_controller
+    from arrl.sim.simulator import Simulator
+
+    env_config, theta, policy, source = load_walker(policy_run, params_file)
+    sim = Simulator(env_config.params, env_config.model_options)
+    walker = walk_controller(env_config, theta, stop_seconds=config.stop_seconds)
     rec = _Recorder(sim, video)
-    phases = _PhaseLog(log)
-    chunk = sim.ticks(config.sample_seconds)
+    machine = ModeMachine(sim, demo_modes(config, walker, policy, env_config), on_mode=rec.switch,
+                          sample=rec.sample, log=log)
     try:
-        # 1. trot ~1 m, 2. stop
-        settle_in_stance(sim, "quadruped", rng, config.perturbation)
-        x0 = float(sim.state().base_pos[0])
-        mpc = ConvexMPCLocomotion(sim)
-        mpc.set_command(config.trot_speed)
-        start = sim.time
-        while sim.time - start < config.trot_timeout and sim.state().base_pos[0] - x0 < config.trot_distance:
-            mpc.step(chunk)
-            rec.sample()
-        state = sim.state()
-        phases["trot"] = {"success": bool(state.base_pos[0] - x0 >= config.trot_distance and not state.fallen),
-                          "distance": float(state.base_pos[0] - x0), "seconds": sim.time - start}
-        rec.mode = "stop"
-        mpc.stop()
-        start = sim.time
-        while sim.time - start < config.stop_timeout and not mpc.settled:
-            mpc.step(chunk)
-            rec.sample()
-        phases["stop"] = {"success": bool(mpc.settled and not sim.state().fallen), "seconds": sim.time - start}
-
-        # 3. quadruped -> bipedal
-        rec.mode = "to_biped"
-        up = quad_to_biped(sim, on_frame=rec.sample)
-        phases["to_biped"] = {"success": bool(up.success), **_brief(up)}
-
-        # 4. bipedal walking, from the state the transition left
-        rec.mode = "walk"
-        max_steps = int(round(config.walk_seconds / (env.ticks_per_step * sim.dt)))
-        walk = run_episode(env, policy, seed=config.seed, options={"from_current_state": True},
-                           on_step=lambda _env, _info: rec.sample(), max_steps=max_steps)
-        terminated = walk["fell"]
-        phases["walk"] = {"success": not terminated, "seconds": walk["steps"] * env.ticks_per_step * sim.dt,
-                          "distance": walk["distance"], "return": walk["return"]}
-
-        # 5. graceful stop and bipedal -> quadruped
-        rec.mode = "to_quad"
-        targets = env.graceful_stop(config.stop_seconds, on_step=rec.sample) if not terminated else sim.held_targets()
-        down = biped_to_quad(sim, start_targets=targets, on_frame=rec.sample)
-        phases["to_quad"] = {"success": bool(down.success), **_brief(down)}
-
-        # 6. trot on
-        rec.mode = "trot_on"
-        mpc = ConvexMPCLocomotion(sim)
-        mpc.set_command(config.trot_speed)
-        start, x1, fell = sim.time, float(sim.state().base_pos[0]), False
-        while sim.time - start < config.trot_on_seconds:
-            mpc.step(chunk)
-            rec.sample()
-            fell |= sim.state().fallen
-        phases["trot_on"] = {"success": bool(not fell and down.success),
-                             "distance": float(sim.state().base_pos[0]) - x1}
+        settle_in_stance(sim, "quadruped", np.random.default_rng(config.seed), config.perturbation)
+        phases = machine.run()
     finally:
         rec.close()
-    phases = dict(phases)
     timeline = np.array(rec.rows)
     result = {
         "config": asdict(config),
@@ -170,25 +144,6 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
     if video:
         result["video"] = str(video)
     return result
-
-
-class _PhaseLog(dict):
-    """The phase results, announced as they come in (long runs show progress)."""
-
-    def __init__(self, log):
-        super().__init__()
-        self._log = log
-
-    def __setitem__(self, name, result):
-        super().__setitem__(name, result)
-        if self._log is not None:
-            figures = ", ".join(f"{k} {v:.3g}" for k, v in result.items() if isinstance(v, float))
-            self._log(f"{name}: {'ok' if result['success'] else 'FAILED'} ({figures})")
-
-
-def _brief(transition) -> dict:
-    d = transition.as_dict()
-    return {k: d[k] for k in ("duration", "final_height", "pitch_error", "min_com_margin") if k in d}
 
 
 def plot_timeline(timeline: np.ndarray, phases: dict, path: str | Path) -> Path:

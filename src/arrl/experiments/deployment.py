@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from arrl.deploy.controller import DeployController, SafetyConfig
-from arrl.deploy.progressive import ProgressiveConfig
+from arrl.modes.progressive import ProgressiveConfig
 
 TABLE_SEED = 12345  # as arrl evaluate: no training or evaluation seed of a run reaches it
 

@@ -90,7 +90,7 @@ def deploy_spec(config, env, run: Path | str) -> DeploySpec:
         joint_limits=tuple(map(tuple, params.joint_ranges.tolist())), torque_limits=tuple(params.torque_limits.tolist()),
         controller=asdict(c.controller), pitch_limit=c.pitch_limit,
         trained_profile=config.profile, eval_profile=config.eval_profile,
-        env=dict(config.env_kwargs),
+        env=config.env_kwargs.to_dict(),
         source={"run": str(run), "agent": config.agent, "optimiser": config.optimiser, "family": config.family,
                 "seed": config.seed},
     )

@@ -1,30 +1,35 @@
-"""Black-box search of theta' for one gait with zero residual (pure black-box, paper section III-D, H = 1).
+"""``arrl gait-search``: the pure black-box search of theta' for one gait (zero residual, paper
+section III-D), with its own defaults, and the parameter file it makes.
 
-Each candidate theta' from the optimiser (nevergrad CMA by default, in the unit cube of the
-ranges) runs ``episodes_per_candidate`` episodes of the bipedal env whose reset settles are
-spread over the env's settle range (1 and 10 ticks for two; the same for every candidate, so
-candidates are compared on equal terms: walking turned out sensitive to the reset state).
-Fitness, minimised: ``-return`` (or ``-distance``) averaged over those episodes, plus
-``fall_penalty`` times the fraction of episodes that ended before their 1000 steps. The best few
-candidates (``finalists``) then run one episode from every settle of the range, and the best of
-those that never fell is kept (a candidate can look good on a few resets by luck). Its figures
-are those of ``arrl rollout --settle-sweep`` and ``arrl rollout --episodes 5 --seed S``.
+The search is the trainer's pure black-box family (``arrl train --agent none``, one engine:
+docs/learning.md, "One black-box search"), run into a run folder with these defaults: the
+optimiser starts in the middle of the ranges; each candidate theta' runs
+``episodes_per_candidate`` episodes whose reset settles are spread over the env's settle range
+(1 and 10 ticks for two; the same for every candidate, so candidates are compared on equal
+terms: walking turned out sensitive to the reset state). Fitness, minimised: ``-return`` (or
+``-distance``) averaged over those episodes, plus ``fall_penalty`` times the fraction of
+episodes that ended before their 1000 steps. The best few candidates (``finalists``) then run one
+episode from every settle of the range, and the best of those that never fell is kept (a
+candidate can look good on a few resets by luck). Its figures are those of
+``arrl rollout --settle-sweep`` and ``arrl rollout --episodes 5 --seed S``.
 """
 
 from __future__ import annotations
 
+import tempfile
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from arrl.controllers.base_controller import as_theta, theta_bounds, theta_dict
+from arrl.controllers.base_controller import as_theta, theta_dict
 from arrl.controllers.gaits import check_gait
-from arrl.envs.bipedal import BipedalWalkEnv
-from arrl.envs.episodes import run_episode, summarise
+from arrl.envs.bipedal import BipedalWalkConfig
 from arrl.experiments.rollout import RolloutConfig, run_rollout
-from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
-
-FITNESSES = ("return", "distance")
+from arrl.learning.config import TrainConfig
+from arrl.learning.optimisers import OPTIMISERS
+from arrl.learning.scheduler import FITNESSES
 
 
 @dataclass(frozen=True)
@@ -59,64 +64,54 @@ class GaitSearchConfig:
         if self.theta0 is not None:
             as_theta(self.theta0, self.gait)
 
+    def train_config(self) -> TrainConfig:
+        """The trainer's pure black-box run of this search."""
+        env_kwargs = dict(self.env_kwargs)
+        profile = env_kwargs.pop("profile", "nominal")
+        # an upper bound: the search ends when the optimiser's budget is spent
+        steps = self.budget * self.episodes_per_candidate * BipedalWalkConfig(**env_kwargs).max_steps
+        return TrainConfig(
+            agent="none", optimiser=self.optimiser, gait=self.gait, seed=self.seed, steps=steps,
+            profile=profile, eval_profile=profile, env_kwargs=env_kwargs,
+            optimiser_budget=self.budget, optimiser_sigma=self.sigma,
+            theta0="middle" if self.theta0 is None else tuple(self.theta0),
+            fitness=self.fitness, fall_penalty=self.fall_penalty, bb_resets="spread",
+            episodes_per_update=self.episodes_per_candidate, bb_finalists=self.finalists,
+            eval_every=steps + 1, eval_episodes=self.verify_episodes,  # one evaluation: the chosen finalist's
+            video_seconds=0.0)
 
-def candidate_fitness(summary: dict, config: GaitSearchConfig) -> float:
-    """Fitness of one candidate's episodes (lower is better), from :func:`summarise`."""
-    score = summary["mean_return"] if config.fitness == "return" else summary["mean_distance"]
-    return -score + config.fall_penalty * summary["falls"] / summary["episodes"]
 
+def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), run_dir: str | Path | None = None,
+                    show_progress: bool = False) -> dict:
+    """Search theta' into ``run_dir`` (None: a temporary folder, removed after), check the best
+    candidates on every reset, and report the chosen one's figures."""
+    from arrl.learning.trainer import SWEEP_FIGURES, Trainer  # torch: only once a search runs
 
-def spread_settles(settles: range, count: int) -> list[int]:
-    """``count`` settle tick counts spread evenly over the range, ends included."""
-    return sorted({int(round(v)) for v in np.linspace(settles.start, settles.stop - 1, count)})
-
-
-def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), on_candidate=None) -> dict:
-    """Search theta', then check the best candidates on every reset; ``on_candidate(i, theta, fitness)`` follows progress."""
-    low, high = theta_bounds(config.gait)
-    optimiser = ThetaOptimiser(config.optimiser, low, high, config.budget, config.seed,
-                               theta0=config.theta0, sigma=config.sigma)
-    env = BipedalWalkEnv(gait=config.gait, **config.env_kwargs)
-    settles = spread_settles(env.settle_range, config.episodes_per_candidate)
-    history = []
-
-    def episodes_at(settle_counts, theta):
-        env.set_theta(theta)
-        return summarise([run_episode(env, None, config.seed, n) for n in settle_counts])
-
-    try:
-        for i in range(config.budget):
-            theta = optimiser.ask()
-            summary = episodes_at(settles, theta)
-            fitness = candidate_fitness(summary, config)
-            optimiser.tell(fitness)
-            history.append({"theta": theta_dict(theta), "fitness": fitness, "mean_return": summary["mean_return"],
-                            "mean_distance": summary["mean_distance"], "falls": summary["falls"]})
-            if on_candidate is not None:
-                on_candidate(i, theta, fitness)
-        finalists = sorted(history, key=lambda h: h["fitness"])[: config.finalists]
-        sweeps = [episodes_at(env.settle_range, np.array(list(h["theta"].values()))) for h in finalists]
-    finally:
-        env.close()
-    # no fall from any reset first, then the return
-    chosen = max(range(len(finalists)), key=lambda i: (sweeps[i]["falls"] == 0, sweeps[i]["mean_return"]))
+    folder_context = tempfile.TemporaryDirectory(prefix="arrl-gait-search-") if run_dir is None else nullcontext(run_dir)
+    with folder_context as folder:
+        trainer = Trainer(config.train_config(), folder, show_progress=show_progress)
+        trainer.run()
+    history = [{"theta": theta_dict(told["theta"]), "fitness": told["fitness"],
+                "mean_return": float(np.mean(told["returns"])), "mean_distance": float(np.mean(told["distances"])),
+                "falls": int(sum(told["fell"]))} for told in trainer.bb_tells]
+    record = trainer.finalists
+    finalists, chosen = record["finalists"], record["chosen"]
     rollout = run_rollout(RolloutConfig(gait=config.gait, theta=tuple(finalists[chosen]["theta"].values()),
                                         episodes=config.verify_episodes, seed=config.seed,
                                         env_kwargs=config.env_kwargs))
-    figures = ("episodes", "mean_return", "std_return", "mean_distance", "std_distance", "mean_steps", "min_steps",
-               "falls", "reward_terms")
     return {
         "gait": config.gait,
         "theta": finalists[chosen]["theta"],
         "fitness": finalists[chosen]["fitness"],
         "best_fitness": finalists[0]["fitness"],
         "finalist_rank": chosen,
-        "finalists_without_fall": sum(sweep["falls"] == 0 for sweep in sweeps),
+        "finalists_without_fall": sum(f["settle_sweep"]["falls"] == 0 for f in finalists),
         "candidates": len(history),
         "candidates_without_fall": sum(h["falls"] == 0 for h in history),
-        "search_settle_ticks": settles,
+        "search_settle_ticks": record["resets"],
         "history": history,
-        "settle_sweep": {k: sweeps[chosen][k] for k in figures},
-        "rollout": {"seed": config.seed, **{k: rollout[k] for k in figures}},
+        "settle_sweep": finalists[chosen]["settle_sweep"],
+        "rollout": {"seed": config.seed, **{k: rollout[k] for k in SWEEP_FIGURES}},
+        "run_dir": None if run_dir is None else str(run_dir),
         "config": asdict(config),
     }

@@ -7,8 +7,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from arrl.controllers.base_controller import BaseController, as_theta
-from arrl.envs.bipedal import BipedalWalkConfig
+from arrl.controllers.base_controller import as_theta
+from arrl.envs.bipedal import BipedalWalkConfig, walk_controller
+from arrl.modes.machine import ModeMachine, Walk
 from arrl.modes.transition import TransitionConfig, biped_to_quad, on_toes_and_sticks, quad_to_biped, settle_in_stance
 from arrl.sim.render import FrameClock, Renderer, VideoWriter
 from arrl.sim.simulator import Simulator
@@ -17,7 +18,6 @@ TARGETS = ("biped", "quad")
 START_STANCE = {"biped": "quadruped", "quad": "biped"}  # target -> the stance it starts from
 # theta' of the hold (THETA_NAMES order): no gait (A/omega, omega, dx = 0), front-arm PD on pitch and yaw
 HOLD_THETA = (0.0, 0.0, 0.05, 0.005, 0.05, 0.005, 0.0)
-_EPISODE = BipedalWalkConfig()  # the bipedal task's policy rate and pitch limit
 
 
 @dataclass(frozen=True)
@@ -46,35 +46,31 @@ class TransitionRunConfig:
         as_theta(self.hold_theta, None)
 
 
-def hold_biped(sim: Simulator, pitch_ref: float, seconds: float, theta=HOLD_THETA, on_frame=None,
+def hold_biped(sim: Simulator, seconds: float, theta=HOLD_THETA, on_frame=None,
                frame_period: float = 1.0 / 30.0) -> dict:
     """Balance on two legs under the base controller without a gait; report how well it held.
 
     ``held`` means: no fall, |pitch - pitch_ref| kept within the bipedal episode's limit (0.65 rad,
-    paper section III-B) and the robot still on its toes and sticks at the end. The controller
-    runs at the policy rate of the bipedal task (50 Hz).
+    paper section III-B) and the robot still on its toes and sticks at the end, pitch_ref being the
+    pitch it stands at now. It is the walking mode (:class:`~arrl.modes.machine.Walk`) with a
+    PD-only theta' and no residual, at the policy rate of the bipedal task (50 Hz).
     """
-    controller = BaseController(None, theta, params=sim.params, dt=sim.dt)
-    controller.reset(pitch_ref)
-    ticks = sim.ticks(_EPISODE.policy_dt)
-    state = sim.state()
-    worst, fell = 0.0, False
+    config = BipedalWalkConfig(gait=None, theta=tuple(theta))
     frames = FrameClock(frame_period, start=sim.time + frame_period)
-    for _ in range(int(round(seconds / (ticks * sim.dt)))):
-        sim.step_ctrl_sequence(sim.position_targets_to_ctrl(controller.step(state, ticks)))
+
+    def sample() -> None:
         sim.check_stable()
-        state = sim.state()
-        worst = max(worst, abs(state.pitch - pitch_ref))
         if on_frame is not None and frames.due(sim.time):
             on_frame(sim)
-        if state.fallen or not state.finite or worst > _EPISODE.pitch_limit:
-            fell = True
-            break
+
+    hold = Walk(walk_controller(config), None, "hold", seconds, config.pitch_limit, config.min_height)
+    walked = ModeMachine(sim, [hold], sample=sample).run()["hold"]
+    state = sim.state()
     on_feet = on_toes_and_sticks(state)
     return {
-        "held": bool(not fell and on_feet),
+        "held": bool(walked["success"] and not state.fallen and on_feet),
         "seconds": seconds,
-        "max_abs_pitch_error": worst,
+        "max_abs_pitch_error": walked["max_abs_pitch_error"],
         "final_pitch": state.pitch,
         "final_height": state.height,
         "on_toes_and_sticks": on_feet,
@@ -95,7 +91,7 @@ def run_transition(config: TransitionRunConfig = TransitionRunConfig(), sim: Sim
         sim.check_stable()
         hold = None
         if config.hold_s > 0 and result.success:
-            hold = hold_biped(sim, result.pitch_ref, config.hold_s, config.hold_theta, on_frame,
+            hold = hold_biped(sim, config.hold_s, config.hold_theta, on_frame,
                               config.transition.frame_period)
     if renderer:
         renderer.close()

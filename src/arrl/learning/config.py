@@ -6,12 +6,112 @@ import dataclasses
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from arrl.envs import EPISODE_STEPS  # the original counts the optimiser budget in episodes (t_max / 1000 / H)
+from arrl.envs.bipedal import BipedalWalkConfig
 from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig
 from arrl.learning.optimisers import OPTIMISERS
+from arrl.learning.scheduler import FITNESSES
 
-# BipedalWalkEnv options that have a TrainConfig field of their own (so env_kwargs must not set them)
+DEFAULT_PRESET = "quick"  # what ``arrl train`` runs without arguments
+
+# BipedalWalkConfig fields a run sets through TrainConfig fields of their own (base_controller: off
+# for pure RL), so its env options must not set them
 _OWN_ENV_FIELDS = ("gait", "base_controller", "residual_scale", "residual_form", "profile")
+# ... and those that are no option of a run's envs: theta' is the optimiser's (from a random start),
+# the robot and its model are the nominal ones under the run's reality-gap profile
+_NOT_ENV_OPTIONS = ("theta", "controller", "params", "model_options")
+
+
+class _EnvOptions:
+    """The behaviour of :class:`TrainEnvConfig`; its fields are generated from BipedalWalkConfig below."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value, default = getattr(self, f.name), f.default
+            if isinstance(value, list):  # JSON has no tuples
+                value = tuple(value)
+            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if isinstance(default, bool) or not isinstance(default, int):
+                typed = isinstance(value, type(default))
+            else:  # an int field takes no bool
+                typed = isinstance(value, int) and not isinstance(value, bool)
+            if not typed:
+                raise ValueError(f"{f.name} must be {type(default).__name__}, got {value!r}")
+            object.__setattr__(self, f.name, value)
+        try:  # the env's own checks, now rather than when the first env is built
+            BipedalWalkConfig(**self.to_dict())
+        except (TypeError, ValueError) as error:
+            raise ValueError(str(error)) from None
+
+    @classmethod
+    def from_dict(cls, options: dict) -> TrainEnvConfig:
+        """From ``env_kwargs`` of a config file; ValueError naming a key that is not an option of a run's env."""
+        clash = sorted(set(options) & set(_OWN_ENV_FIELDS))
+        if clash:
+            raise ValueError(f"env_kwargs must not set {', '.join(clash)}: they are TrainConfig fields of their own")
+        other = sorted(set(options) & set(_NOT_ENV_OPTIONS))
+        if other:
+            raise ValueError(f"env_kwargs must not set {', '.join(other)}: a run's theta' comes from its optimiser, "
+                             "its robot from its profile")
+        unknown = sorted(set(options) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"env_kwargs: unknown BipedalWalkConfig fields {', '.join(unknown)}")
+        try:
+            return cls(**options)
+        except ValueError as error:
+            raise ValueError(f"env_kwargs: {error}") from None
+
+    def to_dict(self) -> dict:
+        """Keyword arguments of BipedalWalkEnv (and ``env_kwargs`` of config.json)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+# The options of a run's envs: every BipedalWalkConfig field but those above, with its type, default
+# and documentation there (one source of truth); config.json holds them all under "env_kwargs".
+TrainEnvConfig = dataclasses.make_dataclass(
+    "TrainEnvConfig",
+    [(f.name, f.type, dataclasses.field(default=f.default)) for f in dataclasses.fields(BipedalWalkConfig)
+     if f.name not in _OWN_ENV_FIELDS + _NOT_ENV_OPTIONS],
+    bases=(_EnvOptions,), frozen=True)
+TrainEnvConfig.__module__ = __name__  # picklable, for the subprocess envs
+TrainEnvConfig.__doc__ = ("The bipedal env options of a training run: the fields of BipedalWalkConfig but gait, "
+                          "base_controller, residual_scale, residual_form, profile (TrainConfig's own), theta, "
+                          "controller, params and model_options, with BipedalWalkConfig's defaults.")
+
+
+def family_of(agent: str, optimiser: str) -> str:
+    """"bb" (pure black-box, agent none), "rl" (pure RL, optimiser none) or "arrl"."""
+    if agent == "none":
+        return "bb"
+    return "rl" if optimiser == "none" else "arrl"
+
+
+FAMILY_NAMES = {"arrl": "ARRL", "rl": "pure RL (optimiser none)", "bb": "pure black-box (agent none)"}
+# TrainConfig fields whose value a family fixes, because it lacks the part they tune (and why). Left
+# unset (None) they take that value, or ARRL's default; set to another value, the config is refused.
+ARRL_DEFAULTS = {"episodes_per_update": 10, "optimiser_warmup_episodes": 1000, "bb_warmstart_episodes": 0,
+                 "residual_scale": 0.2}
+FAMILY_FIXED = {
+    "arrl": {},
+    "rl": {"bb_warmstart_episodes": (0, "a black-box warm start only runs before ARRL"),
+           "residual_scale": (1.0, "the agent drives the joints alone")},
+    "bb": {"bb_warmstart_episodes": (0, "a black-box warm start only runs before ARRL"),
+           "optimiser_warmup_episodes": (0, "the optimiser is told from the first episode")},
+}
+# ... and those whose default a family changes, left free to set: pure black-box scores each theta'
+# on one episode (the paper's H = 1; `arrl gait-search` on 2)
+FAMILY_DEFAULTS = {"bb": {"episodes_per_update": 1}}
+
+
+def applicable(values: dict, agent: str, optimiser: str) -> dict:
+    """The values of a preset or of a sweep's shared overrides that apply to a run of ``agent`` and
+    ``optimiser``: without the fields its family fixes or defaults otherwise, the warm start's outside
+    ARRL and the CMA-ES restarts with another optimiser."""
+    family = family_of(agent, optimiser)
+    own = set(FAMILY_FIXED[family]) | set(FAMILY_DEFAULTS.get(family, {}))
+    return {name: value for name, value in values.items()
+            if name not in own and not (family != "arrl" and name.startswith("bb_warmstart_"))
+            and not (optimiser != "cmaes" and name == "optimiser_restarts")}
 
 
 @dataclass
@@ -24,32 +124,49 @@ class TrainConfig:
     gait: str = "rose"  # hind-leg gait of the base controller: line, sine, rose, triangle
     steps: int = 3_000_000  # t_max: env steps of the main phase (RL, or the black-box search)
     seed: int = 0
-    residual_scale: float = 0.2  # ARRL: executed action = residual_scale * RL action + base controller
+    # ARRL: executed action = residual_scale * RL action + base controller. Fields set to None take the
+    # family's value (FAMILY_FIXED, else ARRL_DEFAULTS): config.json holds the resolved one
+    residual_scale: float | None = None
     residual_form: str = "additive"  # "additive" (paper eq., section III-C) or "integrated" (the original's hind offsets)
     profile: str = "nominal"  # reality-gap profile of the training envs (nominal, randomised:R, ...)
     eval_profile: str = "nominal"  # profile of the evaluations that pick the best policy
     n_envs: int = 1  # training envs of the RL phase, one per subprocess when > 1
-    episodes_per_update: int = 10  # H: training episodes per optimiser step (pure black-box: 1)
-    optimiser_warmup_episodes: int = 1000  # episodes with the initial theta' before the optimiser's first ask
-    # (after a black-box warm start: episodes of the RL phase with the best theta' before it tells again)
-    optimiser_budget: int | None = None  # optimiser steps; None: steps / 1000 / H (+ the warm start), resolved at once
+    episodes_per_update: int | None = None  # H: training episodes per optimiser step (None: the family's; pure
+    # black-box: the episodes each theta' is scored on)
+    # episodes with the initial theta' before the optimiser's first ask (None: the family's); after a
+    # black-box warm start: episodes of the RL phase with the best theta' before it tells again
+    optimiser_warmup_episodes: int | None = None
+    # optimiser steps; None: steps / episode_steps / H (+ the warm start), resolved at once
+    optimiser_budget: int | None = None
     optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
     optimiser_restarts: int = 1  # cmaes: CMA-ES runs side by side, the best continues after a third of the budget
-    bb_warmstart_episodes: int = 0  # pure black-box episodes (zero RL action) before RL starts
-    # profile of the warm start and its finalists (None: the training profile). On a randomised robot
-    # the black-box search settles on standing still (it never falls), so the quick preset searches
+    # pure black-box episodes (zero RL action) before RL starts (None: the family's)
+    bb_warmstart_episodes: int | None = None
+    # profile of the warm start and its finalists (None: the training profile, resolved at once). On a
+    # randomised robot the black-box search settles on standing still (it never falls), so the quick preset searches
     # the walking gait on the nominal robot and leaves robustness to the residual
     bb_warmstart_profile: str | None = None
     bb_warmstart_episodes_per_update: int = 1  # H of the warm start: episodes (resets) scored per theta'
     bb_warmstart_finalists: int = 0  # the warm start's best N theta' run once from every reset settle; RL
     # starts from the best of them that never fell (0: from the optimiser's recommendation)
+    # the black-box search of theta' (the pure black-box family; the resets also in the warm start) and the
+    # fitness of every optimiser step; `arrl gait-search` is this search with its own defaults
+    theta0: str | tuple[float, ...] = "random"  # the optimiser's first theta': "random" in its ranges from the
+    # seed (the paper), "middle" of the ranges, or values in THETA_NAMES order
+    fitness: str = "return"  # an optimiser step minimises -mean "return" or -mean "distance" (m) of its episodes
+    fall_penalty: float = 0.0  # ... plus this times the fraction of its episodes that fell (ended early)
+    bb_resets: str = "random"  # resets of zero-action episodes: "random" (drawn from the env's stream), or
+    # "spread": a theta's H episodes start from settles spread evenly over the reset range (at most one per
+    # settle), reset seed `seed`, the same for every theta' (candidates compared on equal terms)
+    bb_finalists: int = 0  # pure black-box: at the end the best N theta' run once from every reset settle and
+    # the best that never fell is the result, its return breaking ties (0: the optimiser's recommendation)
     eval_every: int = 10_000  # env steps between evaluations
     eval_episodes: int = 5  # deterministic episodes per evaluation
     checkpoint_every: int = 10_000  # env steps between checkpoints, in every phase (the RL phase's at rollout starts)
     checkpoint_minutes: float | None = 10.0  # also checkpoint after this many minutes of wall time (None: steps only)
     video_seconds: float = 20.0  # length of the best policy's video at the end (0: no video)
     rl: RLConfig = field(default_factory=RLConfig)
-    env_kwargs: dict = field(default_factory=dict)  # extra BipedalWalkEnv arguments
+    env_kwargs: TrainEnvConfig = field(default_factory=TrainEnvConfig)  # the env's other options (JSON: a dict)
     history: list = field(default_factory=list)  # what resumes changed: [{"time": ..., "steps": [old, new]}]
 
     def __post_init__(self):
@@ -68,20 +185,12 @@ class TrainConfig:
         if self.optimiser_restarts < 1 or (self.optimiser_restarts > 1 and self.optimiser != "cmaes"):
             raise ValueError(f"optimiser_restarts must be >= 1, and > 1 only for cmaes; got {self.optimiser_restarts} "
                              f"for {self.optimiser}")
-        clash = sorted(set(self.env_kwargs) & set(_OWN_ENV_FIELDS))
-        if clash:
-            raise ValueError(f"env_kwargs must not set {', '.join(clash)}: they are TrainConfig fields of their own")
-        from arrl.envs.bipedal import BipedalWalkConfig
-
+        if isinstance(self.env_kwargs, dict):
+            self.env_kwargs = TrainEnvConfig.from_dict(self.env_kwargs)
         BipedalWalkConfig(residual_form=self.residual_form)  # an unknown name fails here
-        known = {f.name for f in dataclasses.fields(BipedalWalkConfig)}
-        unknown = sorted(set(self.env_kwargs) - known)
-        if unknown:
-            raise ValueError(f"env_kwargs: unknown BipedalWalkConfig fields {', '.join(unknown)}")
-        try:  # the env's own checks, now rather than when the first env is built
-            BipedalWalkConfig(**self.env_kwargs)
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"env_kwargs: {error}") from None
+        self._resolve_family_fields()
+        if self.bb_warmstart_profile is None:
+            self.bb_warmstart_profile = self.profile
         for name in ("profile", "eval_profile", "bb_warmstart_profile"):
             if getattr(self, name) is not None:
                 try:
@@ -94,7 +203,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.checkpoint_minutes is not None and not self.checkpoint_minutes > 0:
             raise ValueError(f"checkpoint_minutes must be > 0 or None, got {self.checkpoint_minutes}")
-        for name in ("optimiser_warmup_episodes", "bb_warmstart_episodes", "bb_warmstart_finalists", "video_seconds"):
+        for name in ("optimiser_warmup_episodes", "bb_warmstart_episodes", "bb_warmstart_finalists", "bb_finalists",
+                     "fall_penalty", "video_seconds"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not self.residual_scale >= 0:
@@ -103,35 +213,49 @@ class TrainConfig:
             raise ValueError(f"optimiser_sigma must be > 0, got {self.optimiser_sigma}")
         if self.optimiser_budget is not None and self.optimiser_budget < 1:
             raise ValueError(f"optimiser_budget must be >= 1 or None, got {self.optimiser_budget}")
-        if self.family != "arrl":
-            self.bb_warmstart_episodes = 0  # a black-box warm start only makes sense before ARRL
-        if self.family == "bb":
-            self.episodes_per_update = 1  # pure black-box tells after every episode, from the first
-            self.optimiser_warmup_episodes = 0
-        if self.family == "rl":
-            self.residual_scale = 1.0  # the agent drives the joints alone
+        if self.fitness not in FITNESSES:
+            raise ValueError(f"fitness must be one of {', '.join(FITNESSES)}, got {self.fitness!r}")
+        if self.bb_resets not in ("random", "spread"):
+            raise ValueError(f"bb_resets must be 'random' or 'spread', got {self.bb_resets!r}")
+        if self.theta0 not in ("random", "middle"):
+            from arrl.controllers.base_controller import as_theta
+
+            try:
+                self.theta0 = tuple(map(float, as_theta(self.theta0, self.gait)))
+            except (TypeError, ValueError) as error:
+                raise ValueError(f"theta0 must be 'random', 'middle' or theta' values: {error}") from None
         # config.json says everything a run used: no "null" for a value chosen later
         if self.agent != "none" and self.rl.learning_rate is None:
             self.rl.learning_rate = DEFAULT_LEARNING_RATE.get(self.agent, DEFAULT_LEARNING_RATE["sac"])
         if self.optimiser != "none" and self.optimiser_budget is None:
             self.optimiser_budget = self.resolved_budget()
 
+    def _resolve_family_fields(self) -> None:
+        """None: the family's value; a value the family contradicts: ValueError naming both."""
+        for name, (fixed, why) in FAMILY_FIXED[self.family].items():
+            value = getattr(self, name)
+            if value is not None and value != fixed:
+                raise ValueError(f"{name} {value} contradicts {FAMILY_NAMES[self.family]}: {why}; "
+                                 f"leave it unset or set it to {fixed}")
+            setattr(self, name, fixed)
+        for name, default in {**ARRL_DEFAULTS, **FAMILY_DEFAULTS.get(self.family, {})}.items():
+            if getattr(self, name) is None:
+                setattr(self, name, default)
+
     @property
     def family(self) -> str:
-        if self.agent == "none":
-            return "bb"
-        return "rl" if self.optimiser == "none" else "arrl"
+        return family_of(self.agent, self.optimiser)
 
     @property
     def episode_steps(self) -> int:
         """Steps of a full (truncated) episode of the run's env."""
-        return int(self.env_kwargs.get("max_steps", EPISODE_STEPS))
+        return self.env_kwargs.max_steps
 
     def resolved_budget(self) -> int:
-        """Optimiser steps: the given budget, or t_max / 1000 / H as in the original."""
+        """Optimiser steps: the given budget, or t_max / episode_steps / H as in the original."""
         if self.optimiser_budget is not None:
             return int(self.optimiser_budget)
-        main = max(self.steps // EPISODE_STEPS // self.episodes_per_update, 1)
+        main = max(self.steps // self.episode_steps // self.episodes_per_update, 1)
         return main + -(-self.bb_warmstart_episodes // self.bb_warmstart_episodes_per_update)
 
     def to_dict(self) -> dict:
@@ -202,18 +326,19 @@ def read_config_fields(path: str | Path) -> dict:
     return data
 
 
-def resolve_config(preset: str = "quick", file: str | Path | None = None, **overrides) -> TrainConfig:
-    """Preset, then the JSON config file, then explicit overrides (None values are ignored)."""
+def resolve_config(preset: str = DEFAULT_PRESET, file: str | Path | None = None, **overrides) -> TrainConfig:
+    """Preset, then the JSON config file, then explicit overrides (None values are ignored).
+
+    The preset's values that do not apply to the run's family are dropped (:func:`applicable`); the
+    user's own (file or overrides) are kept, so that one the family contradicts is refused."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
-    merged = _merge(asdict(TrainConfig()), PRESETS[preset])
-    if file is not None:
-        merged = _merge(merged, read_config_fields(file))
-    explicit = {k: v for k, v in overrides.items() if v is not None}
-    merged = _merge(merged, explicit)
-    if merged["optimiser"] != "cmaes" and "optimiser_restarts" not in explicit:
-        merged["optimiser_restarts"] = 1  # a preset's CMA restarts do not apply to TBPSA or BO
-    unknown_rl = set(merged["rl"]) - {f.name for f in dataclasses.fields(RLConfig)}
+    user = read_config_fields(file) if file is not None else {}
+    user = _merge(user, {k: v for k, v in overrides.items() if v is not None})
+    chosen = {**PRESETS[preset], **user}
+    agent, optimiser = chosen.get("agent", TrainConfig.agent), chosen.get("optimiser", TrainConfig.optimiser)
+    merged = _merge(applicable(PRESETS[preset], agent, optimiser), user)
+    unknown_rl = set(merged.get("rl", {})) - {f.name for f in dataclasses.fields(RLConfig)}
     if unknown_rl:
         raise ValueError(f"unknown rl config fields: {', '.join(sorted(unknown_rl))}")
     return TrainConfig(**merged)

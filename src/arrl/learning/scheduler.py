@@ -1,5 +1,6 @@
 """Algorithm 1's outer loop, in episode time: every H training episodes run with the current
-theta' the optimiser is told -mean(their returns) and asked for the next theta'.
+theta' the optimiser is told their fitness (:func:`step_fitness`: -mean return by default) and
+asked for the next theta'.
 
 The scheduler lives in the trainer's process and only keeps the books; whoever runs the
 episodes applies :attr:`ThetaScheduler.theta` to its envs (from their next reset). With several
@@ -14,6 +15,14 @@ import numpy as np
 
 from arrl.learning.optimisers import ThetaOptimiser
 
+FITNESSES = ("return", "distance")  # what an optimiser step scores of its episodes
+
+
+def step_fitness(scores, fell, fall_penalty: float = 0.0) -> float:
+    """Fitness of one optimiser step, minimised (nevergrad): -mean(scores) plus ``fall_penalty`` times
+    the fraction of its episodes that fell (ended before truncation)."""
+    return -float(np.mean(scores)) + fall_penalty * sum(fell) / len(fell)
+
 
 class ThetaScheduler:
     """Tunes theta' from training returns.
@@ -23,21 +32,27 @@ class ThetaScheduler:
         theta: the initial theta'.
         episodes_per_update: H, episodes scored per optimiser step.
         warmup_episodes: episodes run with the initial theta' before the optimiser's first ask.
+        fitness: the score of an episode, its "return" or its "distance" (m).
+        fall_penalty: see :func:`step_fitness`.
     """
 
     def __init__(self, optimiser: ThetaOptimiser | None, theta, episodes_per_update: int = 10,
-                 warmup_episodes: int = 0):
+                 warmup_episodes: int = 0, fitness: str = "return", fall_penalty: float = 0.0):
         if episodes_per_update < 1:
             raise ValueError(f"episodes_per_update must be >= 1, got {episodes_per_update}")
         if warmup_episodes < 0:
             raise ValueError(f"warmup_episodes must be >= 0, got {warmup_episodes}")
+        if fitness not in FITNESSES:
+            raise ValueError(f"fitness must be one of {', '.join(FITNESSES)}, got {fitness!r}")
         self.optimiser = optimiser
         self.episodes_per_update = episodes_per_update
         self.warmup_episodes = warmup_episodes
+        self.fitness = fitness
+        self.fall_penalty = fall_penalty
         self.theta = np.asarray(theta, float).copy()
         self.episodes = 0
         self.optimiser_steps = 0
-        self._window: list[float] = []
+        self._window: list[tuple[float, float, bool]] = []  # (return, distance, fell) of this step's episodes
         self._started = False
         if optimiser is not None and warmup_episodes == 0:
             self._start_optimiser()
@@ -60,7 +75,13 @@ class ThetaScheduler:
         self._window = []
         self.warmup_episodes = self.episodes + episodes
 
-    def episode_finished(self, episode_return: float, theta_ran) -> dict | None:
+    @property
+    def episodes_in_step(self) -> int:
+        """Episodes already booked for the current theta' (the next one is its episode number this)."""
+        return len(self._window)
+
+    def episode_finished(self, episode_return: float, theta_ran, distance: float = float("nan"),
+                         fell: bool = False) -> dict | None:
         """Book one finished episode that ran with ``theta_ran``; returns the tell it completed, if any."""
         self.episodes += 1
         if self.optimiser is None:
@@ -71,12 +92,13 @@ class ThetaScheduler:
             return None
         if self.optimiser.exhausted or not np.array_equal(np.asarray(theta_ran, float), self.theta):
             return None
-        self._window.append(float(episode_return))
+        self._window.append((float(episode_return), float(distance), bool(fell)))
         if len(self._window) < self.episodes_per_update:
             return None
-        fitness = -float(np.mean(self._window))  # nevergrad minimises
-        told = {"index": self.optimiser_steps, "episode": self.episodes, "fitness": fitness,
-                "returns": list(self._window), "theta": self.theta.tolist()}
+        returns, distances, falls = (list(column) for column in zip(*self._window))
+        fitness = step_fitness(returns if self.fitness == "return" else distances, falls, self.fall_penalty)
+        told = {"index": self.optimiser_steps, "episode": self.episodes, "fitness": fitness, "returns": returns,
+                "distances": distances, "fell": falls, "theta": self.theta.tolist()}
         self.optimiser.tell(fitness)
         self.optimiser_steps += 1
         self._window = []

@@ -3,7 +3,9 @@
 - ARRL: an SB3-API agent (TD3, SAC, PPO, ...) learns the residual; a nevergrad optimiser tunes
   theta' every H training episodes (:class:`~arrl.learning.scheduler.ThetaScheduler`).
 - Pure RL: the same agent with the base controller off.
-- Pure black-box: the optimiser alone, RL action zero, H = 1.
+- Pure black-box: the optimiser alone, RL action zero (H = 1 in the paper), optionally ending
+  with finalists (:meth:`Trainer.choose_finalist`). ``arrl gait-search`` runs this family with
+  its own defaults (:mod:`arrl.experiments.gait_search`).
 
 Phases: an optional pure black-box warm start (zero RL action, at simulator speed), then the
 main phase: the black-box search, or one SB3 ``learn()`` call whose callback
@@ -40,7 +42,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from arrl.controllers.base_controller import THETA_NAMES, random_theta, theta_bounds
+from arrl.controllers.base_controller import THETA_NAMES, mid_theta, random_theta, theta_bounds
 from arrl.envs.episodes import run_episode, run_episodes, sb3_policy, settle_sweep
 from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
@@ -53,6 +55,9 @@ from arrl.learning.vec_env import make_vec_env, restore_envs, snapshot_envs
 _now = time.monotonic  # the checkpoint clock (a test may wind it)
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes never reuse a training seed
 METRIC_LOGS = ("episodes", "evals", "optimiser")  # RUN/<name>.csv
+# the figures of a finalist's settle sweep kept in RUN/warmstart.json and RUN/finalists.json
+SWEEP_FIGURES = ("episodes", "mean_return", "std_return", "mean_distance", "std_distance", "mean_steps", "min_steps",
+                 "falls", "reward_terms")
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -74,8 +79,13 @@ def make_env(config: TrainConfig, profile: str | None = None):
         residual_scale=config.residual_scale,
         residual_form=config.residual_form,
         profile=config.profile if profile is None else profile,
-        **config.env_kwargs,
+        **config.env_kwargs.to_dict(),
     )
+
+
+def spread_settles(settles: range, count: int) -> list[int]:
+    """``count`` settle tick counts spread evenly over the range, ends included (at most one per settle)."""
+    return sorted({int(round(v)) for v in np.linspace(settles.start, settles.stop - 1, count)})
 
 
 @dataclass
@@ -115,7 +125,8 @@ class Trainer:
         self.bb_env = None  # the single env of black-box phases
         self.scheduler: ThetaScheduler | None = None
         self.counters = _Counters()
-        self.warmstart_tells: list[tuple[float, list]] = []  # (fitness, theta') of the warm start
+        self.bb_tells: list[dict] = []  # the tells of the black-box phases (the scheduler's records)
+        self.finalists: dict | None = None  # the pure black-box search's finalists (RUN/finalists.json)
         self._eval_env = None
 
     # --- set-up -------------------------------------------------------------------
@@ -136,20 +147,26 @@ class Trainer:
 
     def _fresh(self) -> None:
         c = self.config
-        theta0 = random_theta(c.gait, np.random.default_rng(c.seed))  # the paper: initial theta' random in range
+        if c.theta0 == "random":
+            theta0 = random_theta(c.gait, np.random.default_rng(c.seed))  # the paper: initial theta' random in range
+        else:  # "middle": the optimiser starts at the centre of its unit cube
+            theta0 = None if c.theta0 == "middle" else np.asarray(c.theta0, float)
         optimiser = None
         if c.optimiser != "none":
             low, high = theta_bounds(c.gait)
             optimiser = ThetaOptimiser(c.optimiser, low, high, c.resolved_budget(), seed=c.seed, theta0=theta0,
                                        sigma=c.optimiser_sigma, restarts=c.optimiser_restarts)
         warm = c.bb_warmstart_episodes > 0
+        episodes_per_update = c.bb_warmstart_episodes_per_update if warm else c.episodes_per_update
         self.scheduler = ThetaScheduler(
-            optimiser, theta0, episodes_per_update=c.bb_warmstart_episodes_per_update if warm else c.episodes_per_update,
-            warmup_episodes=0 if warm else c.optimiser_warmup_episodes)
+            optimiser, mid_theta(c.gait) if theta0 is None else theta0, episodes_per_update=episodes_per_update,
+            warmup_episodes=0 if warm else c.optimiser_warmup_episodes, fitness=c.fitness, fall_penalty=c.fall_penalty)
         self.counters = _Counters(next_eval=c.eval_every, next_checkpoint=c.checkpoint_every, warmstart_done=not warm)
         if warm or c.family == "bb":
             self.bb_env = make_env(c, c.bb_warmstart_profile if warm else None)
             self.bb_env.reset(seed=c.seed)
+            if c.bb_resets == "spread":
+                self.scheduler.episodes_per_update = len(self._spread_settles())
 
     def _make_model(self) -> None:
         c = self.config
@@ -169,7 +186,7 @@ class Trainer:
     def _restore_from(self, folder: Path, saved: dict) -> None:
         self.counters = saved["counters"]
         self.scheduler = saved["scheduler"]
-        self.warmstart_tells = saved["warmstart_tells"]
+        self.bb_tells = saved["bb_tells"]
         self.bb_env = saved["bb_env"]
         if (folder / "agent.zip").exists():
             c = self.config
@@ -201,7 +218,7 @@ class Trainer:
         saved = {
             "counters": c,
             "scheduler": self.scheduler,
-            "warmstart_tells": self.warmstart_tells,
+            "bb_tells": self.bb_tells,
             "bb_env": self.bb_env,
             "envs": None,
             "numpy_rng": np.random.get_state(),
@@ -259,12 +276,13 @@ class Trainer:
         self.tb.add_scalar("train/distance", end["distance"], step)
         self.progress.episode(end["return"], end["theta"])
         before = self.scheduler.theta
-        told = self.scheduler.episode_finished(end["return"], end["theta"])
+        told = self.scheduler.episode_finished(end["return"], end["theta"], distance=end["distance"],
+                                               fell=end["terminated"])
         if told is not None:
             self.optimiser_log.append({"index": told["index"], "step": step, "episode": told["episode"],
                                        "fitness": told["fitness"], **self._theta_cols(told["theta"])})
-            if phase == "warmstart":
-                self.warmstart_tells.append((told["fitness"], told["theta"]))
+            if phase != "rl":
+                self.bb_tells.append(told)
             self.tb.add_scalar("optimiser/fitness", told["fitness"], step)
             for name, value in zip(self.names, told["theta"]):
                 self.tb.add_scalar(f"theta/{name}", value, step)
@@ -335,14 +353,23 @@ class Trainer:
             self.checkpoint()
 
     # --- black-box phases ----------------------------------------------------------------
+    def _spread_settles(self) -> list[int]:
+        """The reset settles of one theta's episodes when ``bb_resets`` is "spread"."""
+        return spread_settles(self.bb_env.unwrapped.settle_range, self.scheduler.episodes_per_update)
+
     def _zero_action_episodes(self, phase: str, until) -> None:
         """Whole episodes with zero RL action, each with the scheduler's current theta', until ``until()``."""
         env = self.bb_env
+        settles = self._spread_settles() if self.config.bb_resets == "spread" else None
         while not until():
             start = time.perf_counter()
             env.unwrapped.set_theta(self.scheduler.theta)
             ran = self.scheduler.theta
-            episode = run_episode(env)  # continues the env's random stream
+            if settles is None:
+                episode = run_episode(env)  # continues the env's random stream
+            else:  # the same resets for every theta'
+                episode = run_episode(env, seed=self.config.seed,
+                                      settle_ticks=settles[self.scheduler.episodes_in_step])
             self.counters.env_steps += episode["steps"]
             if phase != "warmstart":
                 self.counters.main_steps += episode["steps"]
@@ -376,34 +403,42 @@ class Trainer:
         self.checkpoint()
 
     def _warmstart_choice(self) -> np.ndarray:
-        """The theta' RL starts from: the optimiser's recommendation, or the most robust finalist.
-
-        A warm-start fitness averages a few random resets, so the best-scored theta' may be lucky;
-        the finalists run once from every reset settle (zero action, not counted as training
-        steps) on the warm start's profile and the best that never fell wins, its return breaking
-        ties. ``warmstart.json`` records them.
-        """
+        """The theta' RL starts from: the optimiser's recommendation, or the most robust finalist
+        (``warmstart.json``)."""
         c = self.config
         recommended = self.scheduler.optimiser.recommend()
-        if not c.bb_warmstart_finalists or not self.warmstart_tells:
+        if not c.bb_warmstart_finalists or not self.bb_tells:
             return recommended
-        best = sorted(self.warmstart_tells, key=lambda told: told[0])[: c.bb_warmstart_finalists]
-        env = make_env(c, c.bb_warmstart_profile)
+        theta, _ = self.choose_finalist(c.bb_warmstart_finalists, c.bb_warmstart_profile, "warmstart.json",
+                                        episodes=c.bb_warmstart_episodes, optimiser_steps=len(self.bb_tells),
+                                        recommended=dict(zip(self.names, map(float, recommended))))
+        return theta
+
+    def choose_finalist(self, count: int, profile: str | None, record: str, **about) -> tuple[np.ndarray, dict]:
+        """The most robust of the ``count`` best-scored theta' of the black-box tells, and the record of the choice.
+
+        A fitness averages a few resets, so the best-scored theta' may be lucky: the finalists run
+        once from every reset settle (zero action, not counted as training steps) on ``profile``
+        and the best that never fell wins, its return breaking ties. The record, also written to
+        ``RUN/<record>``: ``about``, the finalists (best first) with their sweeps' figures, and
+        ``chosen``, the rank of the winner.
+        """
+        best = sorted(self.bb_tells, key=lambda told: told["fitness"])[:count]
+        env = make_env(self.config, profile)
         finalists = []
-        for fitness, theta in best:
-            env.set_theta(theta)
-            sweep = settle_sweep(env, None, seed=EVAL_SEED_OFFSET + c.seed)
-            finalists.append({"theta": dict(zip(self.names, map(float, theta))), "fitness": fitness,
-                              "sweep_mean_return": sweep["mean_return"], "sweep_mean_distance": sweep["mean_distance"],
-                              "sweep_falls": sweep["falls"]})
-        env.close()
-        chosen = max(range(len(finalists)),
-                     key=lambda i: (finalists[i]["sweep_falls"] == 0, finalists[i]["sweep_mean_return"]))
-        atomic_write_json(self.run_dir.root / "warmstart.json", {
-            "episodes": c.bb_warmstart_episodes, "optimiser_steps": len(self.warmstart_tells),
-            "recommended": dict(zip(self.names, map(float, recommended))), "finalists": finalists,
-            "chosen": chosen})
-        return np.asarray(best[chosen][1], float)
+        try:
+            for told in best:
+                env.set_theta(told["theta"])
+                sweep = settle_sweep(env, None, seed=EVAL_SEED_OFFSET + self.config.seed)
+                finalists.append({"theta": dict(zip(self.names, map(float, told["theta"]))),
+                                  "fitness": told["fitness"], "settle_sweep": {k: sweep[k] for k in SWEEP_FIGURES}})
+        finally:
+            env.close()
+        chosen = max(range(len(finalists)), key=lambda i: (finalists[i]["settle_sweep"]["falls"] == 0,
+                                                            finalists[i]["settle_sweep"]["mean_return"]))
+        choice = {**about, "finalists": finalists, "chosen": chosen}
+        atomic_write_json(self.run_dir.root / record, choice)
+        return np.asarray(best[chosen]["theta"], float), choice
 
     # --- entry point --------------------------------------------------------------------
     def run(self) -> dict:
@@ -462,7 +497,7 @@ class Trainer:
 
     def _check_config(self) -> None:
         """A resume continues the same run: only a longer ``steps`` may differ (recorded in ``history``)."""
-        saved = json.loads(self.run_dir.config_path.read_text())
+        saved = TrainConfig(**json.loads(self.run_dir.config_path.read_text())).to_dict()  # resolved, as now
         now = self.config.to_dict()
         differ = sorted(k for k in saved if k in now and k not in ("steps", "history") and
                         json.dumps(saved.get(k), sort_keys=True) != json.dumps(now.get(k), sort_keys=True))
@@ -523,6 +558,11 @@ class Trainer:
                         self.bb_env.reset(seed=c.seed)
                     self._zero_action_episodes("search", until=lambda: self.counters.main_steps >= c.steps
                                                or self.scheduler.optimiser.exhausted)
+                    if c.bb_finalists and self.bb_tells:  # the search's result: evaluated, in best/ and the summary
+                        resets = self._spread_settles() if c.bb_resets == "spread" else "random"
+                        self.scheduler.theta, self.finalists = self.choose_finalist(
+                            c.bb_finalists, None, "finalists.json", optimiser_steps=len(self.bb_tells), resets=resets)
+                        self.evaluate()
                 elif self.counters.main_steps < c.steps:
                     callback = TrainCallback(self)
                     self.model.learn(total_timesteps=c.steps - self.counters.main_steps,

@@ -35,7 +35,7 @@ from typing import Callable
 import numpy as np
 
 from arrl.modes.keyframes import feet_distance, front_leg_on_floor, hind_hip_for_pitch
-from arrl.modes.support import SupportPolygon
+from arrl.sim.support import SupportPolygon
 from arrl.robot.kinematics import StandingGeometry, standing_hip, standing_pitch
 from arrl.robot.params import JOINT_NAMES
 from arrl.robot.poses import (
@@ -45,6 +45,8 @@ from arrl.robot.poses import (
     QUADRUPED_STANCE_LEG,
     biped_hind_leg,
 )
+from arrl.robot.interface import LegCommand, Robot
+from arrl.robot.model import ModelOptions
 from arrl.sim.render import FrameClock
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
@@ -373,86 +375,98 @@ def stand_up(sim: Simulator, rng: np.random.Generator | None = None, config: Tra
     return quad_to_biped(sim, config, targets, on_frame)
 
 
-def quad_to_biped(sim: Simulator, config: TransitionConfig = TransitionConfig(), start_targets=None,
-                  on_frame: Callable[[Simulator], None] | None = None) -> TransitionResult:
+def quad_to_biped(robot: Robot, config: TransitionConfig = TransitionConfig(), start_targets=None,
+                  on_frame: Callable[[Robot], None] | None = None) -> TransitionResult:
     """Stand the robot up from four legs onto its hind toes and sticks.
 
     Args:
-        sim: a simulator with the robot on four legs; its gains are set to ``config.kp``, ``kd``.
+        robot: a robot on four legs (its readings must carry an estimate, and it must sense its
+            floor contacts: ``robot.support``); its gains are set to ``config.kp``, ``kd``.
         config: poses, timing and tolerances.
         start_targets: (12,) the joint targets the robot holds now; None: its measured angles.
-        on_frame: called with ``sim`` every ``config.frame_period`` of simulated time (video).
+        on_frame: called with ``robot`` every ``config.frame_period`` of its time (video).
     """
-    plan = TransitionPlan(config, sim.params, sim.dt)
-    start = sim.q if start_targets is None else np.asarray(start_targets, float)
-    return _run(sim, plan, "biped", plan.to_biped(start), on_frame)
+    plan = TransitionPlan(config, robot.params, robot.dt)
+    start = robot.read().q if start_targets is None else np.asarray(start_targets, float)
+    return _run(robot, plan, "biped", plan.to_biped(start), on_frame)
 
 
-def biped_to_quad(sim: Simulator, config: TransitionConfig = TransitionConfig(), start_targets=None,
-                  on_frame: Callable[[Simulator], None] | None = None) -> TransitionResult:
-    """Graceful stop, then back down onto four legs with a level torso.
+def biped_to_quad(robot: Robot, config: TransitionConfig = TransitionConfig(), start_targets=None,
+                  on_frame: Callable[[Robot], None] | None = None) -> TransitionResult:
+    """From the bipedal stance (after walking's graceful stop) back down onto four legs, torso level.
 
     Args:
-        sim: a simulator with the robot on two legs, as bipedal walking left it.
+        robot: a robot on two legs, as bipedal walking left it (see :func:`quad_to_biped`).
         config: poses, timing and tolerances.
         start_targets: (12,) the last targets the bipedal controller commanded; None: measured angles.
-        on_frame: called with ``sim`` every ``config.frame_period`` of simulated time (video).
+        on_frame: called with ``robot`` every ``config.frame_period`` of its time (video).
     """
-    plan = TransitionPlan(config, sim.params, sim.dt)
-    start = sim.q if start_targets is None else np.asarray(start_targets, float)
-    return _run(sim, plan, "quad", plan.to_quad(start), on_frame)
+    plan = TransitionPlan(config, robot.params, robot.dt)
+    start = robot.read().q if start_targets is None else np.asarray(start_targets, float)
+    return _run(robot, plan, "quad", plan.to_quad(start), on_frame)
 
 
-def _run(sim: Simulator, plan: TransitionPlan, target: str, phases: list[_Phase], on_frame) -> TransitionResult:
+def _estimate(robot: Robot):
+    state = robot.read().estimate
+    if state is None:
+        raise ValueError("the transitions need the robot's full state estimate (contacts, base pose); "
+                         "this robot reports attitude and joints only")
+    return state
+
+
+def _run(robot: Robot, plan: TransitionPlan, target: str, phases: list[_Phase], on_frame) -> TransitionResult:
     config = plan.config
-    # position mode, whatever the previous controller used (the MPC commands torques)
-    sim.set_gains(sim.options.default_kp if config.kp is None else config.kp,
-                  sim.options.default_kd if config.kd is None else config.kd)
-    support = SupportPolygon(sim)
-    t0 = sim.time
-    frames = FrameClock(config.frame_period / sim.dt, tolerance=1e-9)  # in ticks since t0
+    support = getattr(robot, "support", None)
+    if support is None:
+        raise ValueError("the transitions' exit conditions need the robot's floor contacts (robot.support)")
+    # position mode, whatever the previous controller used (the MPC commands torques); default
+    # gains: the robot's position-mode ones
+    options = getattr(robot, "options", None) or ModelOptions()
+    kp = np.full(N_JOINTS, float(options.default_kp if config.kp is None else config.kp))
+    kd = np.full(N_JOINTS, float(options.default_kd if config.kd is None else config.kd))
+    t0 = _estimate(robot).time
+    frames = FrameClock(config.frame_period / robot.dt, tolerance=1e-9)  # in ticks since t0
     tick = 0
     reports: list[PhaseReport] = []
     fell = False
     last = phases[0].targets[0]
     if on_frame is not None and frames.due(tick):
-        on_frame(sim)
+        on_frame(robot)
     for phase in phases:
-        start = sim.time
-        ctrl = sim.position_targets_to_ctrl(phase.targets)
+        start = _estimate(robot).time
         lowest = math.inf
-        i, n = 0, len(ctrl)
+        i, n = 0, len(phase.targets)
         while i < n:
             # step to the next sample tick or frame time, whichever comes first
             j = min(n, i + config.sample_ticks - tick % config.sample_ticks)
             if on_frame is not None:
                 j = min(j, i + max(1, math.ceil(frames.until(tick) - 1e-9)))
-            sim.step_ctrl_sequence(ctrl[i:j])
+            robot.send(LegCommand(phase.targets[i:j], kp, kd))
             tick += j - i
             i = j
             if tick % config.sample_ticks == 0 or i == n:
                 lowest = min(lowest, support.margin())
-                state = sim.state()
+                state = _estimate(robot)
                 if state.fallen or not state.finite:
                     fell = True
                     break
             if on_frame is not None and frames.due(tick):
-                on_frame(sim)
+                on_frame(robot)
         last = phase.targets[max(i, 1) - 1]
-        state = sim.state()
+        state = _estimate(robot)
         met = (not fell) and phase.check(state, support)
-        reports.append(PhaseReport(phase.name, start, sim.time, phase.condition, bool(met), float(lowest),
+        reports.append(PhaseReport(phase.name, start, state.time, phase.condition, bool(met), float(lowest),
                                    phase.static))
         if fell or (not met and config.stop_on_failure):
             break
-    state = sim.state()
+    state = _estimate(robot)
     success = len(reports) == len(phases) and all(r.met for r in reports) and not fell
     target_pitch = plan.stance_pitch if target == "biped" else 0.0
     pitch = nose_up(state)
     return TransitionResult(
         target=target,
         success=bool(success),
-        duration=sim.time - t0,
+        duration=state.time - t0,
         phases=reports,
         final_pitch=pitch,
         final_roll=side_up(state),

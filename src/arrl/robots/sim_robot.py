@@ -14,6 +14,8 @@ on everything that reads the robot:
 
 The base controller's PD and gait and the policy therefore see the same corrupted state, as
 on the real robot (paper section III-E). Rewards and falls are judged on :meth:`true_state`.
+A :class:`SimRobot` is a :class:`~arrl.robot.interface.Robot` (:meth:`read`, :meth:`send`), so
+every controller drives it as it drives the plain simulator or the LCM bridge.
 """
 
 from __future__ import annotations
@@ -23,10 +25,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from arrl.robot.interface import LegCommand, RobotReading, RobotState
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
 from arrl.robots.profiles import ModelPerturber, Profile, ProfileDraw, get_profile
-from arrl.sim.simulator import RobotState, Simulator
+from arrl.sim.simulator import Simulator
 
 
 class SimRobot:
@@ -51,6 +54,24 @@ class SimRobot:
         self.draw: ProfileDraw = ProfileDraw.identity(self._n_bodies)
         self._noise_rng = np.random.default_rng(0)
         self._queue: deque = deque()
+        self._commanded_gains: tuple[np.ndarray, np.ndarray] | None = None
+
+    @property
+    def params(self) -> RobotParams:
+        return self.sim.params
+
+    @property
+    def dt(self) -> float:
+        return self.sim.dt
+
+    @property
+    def options(self) -> ModelOptions:
+        return self.sim.options
+
+    @property
+    def support(self):
+        """The floor contacts' support polygon (the transitions' checks): the simulator's."""
+        return self.sim.support
 
     @property
     def is_nominal(self) -> bool:
@@ -81,15 +102,30 @@ class SimRobot:
     # --- the leg-controller interface -------------------------------------------------------
     def set_gains(self, kp, kd) -> None:
         """Commanded PD gains; the joints apply them times the draw's gain mismatch."""
-        self.sim.set_gains(np.asarray(kp, float) * self.draw.kp_scale, np.asarray(kd, float) * self.draw.kd_scale)
+        kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+        self._commanded_gains = (np.broadcast_to(kp, (12,)).copy(), np.broadcast_to(kd, (12,)).copy())
+        self.sim.set_gains(kp * self.draw.kp_scale, kd * self.draw.kd_scale)
 
-    def send(self, targets: np.ndarray) -> None:
-        """Execute one policy step of joint targets (n_ticks, 12), one row per physics tick.
+    def read(self) -> RobotReading:
+        """What the sensors report now (:meth:`read_state`), as a reading with that state as its estimate."""
+        state = self.read_state()
+        return RobotReading(state.time, state.rpy, state.omega_world, state.q, state.qd, 0.0, state)
+
+    def send(self, command: LegCommand | np.ndarray) -> None:
+        """Execute a command, one row of its joint targets per physics tick: a :class:`LegCommand`
+        (its gains held from then on), or bare targets (n_ticks, 12) under the gains held.
 
         The targets are in encoder coordinates (what the controllers see); with latency k the
         rows executed now are those sent k steps ago (the held command before the first ones).
         """
-        ctrl = self.sim.position_targets_to_ctrl(np.asarray(targets, float) - self.draw.encoder_offset)
+        if isinstance(command, LegCommand):
+            held = self._commanded_gains
+            if held is None or not (np.array_equal(command.kp, held[0]) and np.array_equal(command.kd, held[1])):
+                self.set_gains(command.kp, command.kd)
+            targets, qd_des, tau_ff = command.q_des, command.qd_des, command.tau_ff
+        else:
+            targets, qd_des, tau_ff = command, 0.0, 0.0
+        ctrl = self.sim.position_targets_to_ctrl(np.asarray(targets, float) - self.draw.encoder_offset, qd_des, tau_ff)
         k = self.latency_steps
         if k:
             if not self._queue:  # the robot holds its last command until the first delayed one lands

@@ -1,10 +1,12 @@
 """The simulator layer: MuJoCo stepping under the robot's leg-controller law, and state read-out.
 
-Every controller of the project talks to the robot through :meth:`Simulator.command`,
-the real robot's leg-controller interface ``(q_des, qd_des, kp, kd, tau_ff)`` per joint.
-The law ``tau = kp (q_des - q) + kd (qd_des - qd) + tau_ff`` with the torque clamp and the
-24 V torque-speed curve is evaluated by MuJoCo's actuators at every physics tick (see
-:mod:`arrl.robot.model`), so stepping many ticks is one C call.
+A :class:`Simulator` is a :class:`~arrl.robot.interface.Robot`: every controller of the project
+reads it with :meth:`Simulator.read` and commands it with :meth:`Simulator.send`, the real
+robot's leg-controller interface ``(q_des, qd_des, kp, kd, tau_ff)`` per joint, one row of
+``q_des`` per physics tick. The law ``tau = kp (q_des - q) + kd (qd_des - qd) + tau_ff`` with the
+torque clamp and the 24 V torque-speed curve is evaluated by MuJoCo's actuators at every tick
+(see :mod:`arrl.robot.model`), so stepping many ticks is one C call. Resets (spawning the robot
+in a pose) are the simulator's alone.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from arrl.robot.interface import LegCommand, RobotReading, RobotState
 from arrl.robot.model import ModelOptions, build_model
 from arrl.robot.params import HIND_LEGS, JOINT_NAMES, LEG_NAMES, MINI_CHEETAH, RobotParams
 from arrl.robot.attitude import rpy_scalar
@@ -28,44 +31,6 @@ assert _BAD_WARNINGS.stop - _BAD_WARNINGS.start == 3
 
 class SimulationUnstable(RuntimeError):
     """The physics went non-finite: a failure to report, never figures of a reset simulation."""
-
-
-@dataclass
-class RobotState:
-    """What the controllers read, at one instant. World frame unless named otherwise."""
-
-    time: float
-    base_pos: np.ndarray  # torso centre (3,)
-    base_quat: np.ndarray  # (w, x, y, z)
-    base_rot: np.ndarray  # (3, 3) body-to-world
-    rpy: np.ndarray  # (roll, pitch, yaw), Y-Z-X, pitch nose-up positive (arrl.robot.attitude)
-    base_vel: np.ndarray  # linear velocity of the torso centre (3,)
-    omega_world: np.ndarray  # angular velocity (3,)
-    omega_body: np.ndarray  # angular velocity in the body frame (3,)
-    q: np.ndarray  # joint angles (12,), JOINT_NAMES order
-    qd: np.ndarray  # joint speeds (12,)
-    tau: np.ndarray  # joint torques applied in the last tick (12,)
-    foot_pos: np.ndarray  # foot centres (4, 3), LEG_NAMES order
-    foot_contact: np.ndarray  # (4,) bool
-    stick_contact: np.ndarray  # (2,) bool, hind legs RR, RL
-    fallen: bool  # body, abad, thigh or knee on the floor
-    finite: bool  # physics stayed finite (no NaN, no MuJoCo divergence reset)
-
-    @property
-    def height(self) -> float:
-        return float(self.base_pos[2])
-
-    @property
-    def roll(self) -> float:
-        return float(self.rpy[0])
-
-    @property
-    def pitch(self) -> float:
-        return float(self.rpy[1])
-
-    @property
-    def yaw(self) -> float:
-        return float(self.rpy[2])
 
 
 @dataclass
@@ -103,6 +68,7 @@ class Simulator:
         self.set_gains(options.default_kp, options.default_kd)
         self._warnings_seen = 0
         self.max_abs_tau = np.zeros(N_JOINTS)
+        self._support = None
 
     # --- timing -------------------------------------------------------------------
     @property
@@ -161,6 +127,27 @@ class Simulator:
     def position_targets_to_ctrl(self, q_des, qd_des=0.0, tau_ff=0.0) -> np.ndarray:
         """The ctrl rows for a sequence of targets (..., 12) under the current gains."""
         return self._gains.kp * np.asarray(q_des) + self._gains.kd * np.asarray(qd_des) + tau_ff
+
+    # --- the Robot interface --------------------------------------------------------------
+    @property
+    def support(self):
+        """The support polygon of the feet and sticks on the floor, and the CoM margin over it."""
+        if self._support is None:
+            from arrl.sim.support import SupportPolygon  # scipy only once a transition needs it
+
+            self._support = SupportPolygon(self)
+        return self._support
+
+    def read(self) -> RobotReading:
+        """The state now as a :class:`~arrl.robot.interface.RobotReading`, the full state as its estimate."""
+        state = self.state()
+        return RobotReading(state.time, state.rpy, state.omega_world, state.q, state.qd, 0.0, state)
+
+    def send(self, command: LegCommand) -> None:
+        """Play ``command``: its gains (held from then on), then one tick per row of ``q_des``."""
+        if not (np.array_equal(command.kp, self._gains.kp) and np.array_equal(command.kd, self._gains.kd)):
+            self.set_gains(command.kp, command.kd)
+        self.step_ctrl_sequence(self.position_targets_to_ctrl(command.q_des, command.qd_des, command.tau_ff))
 
     # --- stepping ---------------------------------------------------------------------
     def step(self, n: int = 1, track_torque: bool = False) -> None:
@@ -237,4 +224,5 @@ class Simulator:
             stick_contact=touching[self._stick_geoms],
             fallen=bool(touching[self._fall_geoms].any()),
             finite=not self.diverged(),
+            bias_torque=d.qfrc_bias[6:].copy(),
         )

@@ -1,8 +1,11 @@
 """Quadruped mode: convex-MPC locomotion on the robot's leg-controller interface (Di Carlo et al. 2018, convex MPC).
 
-Every physics tick (500 Hz) the controller advances the gait, and every ``ticks_per_mpc``
-ticks it re-solves the MPC for the stance forces. Each tick it commands, through
-:meth:`Simulator.command`, per leg:
+It drives any :class:`~arrl.robot.interface.Robot` whose readings carry a full state estimate
+(the simulator, a profiled simulator); its model of the robot (the single rigid body, the legs'
+bias torques where the robot does not report them) is its own, built from ``robot.params``.
+Every leg-controller tick (500 Hz) it advances the gait, and every ``ticks_per_mpc`` ticks it
+re-solves the MPC for the stance forces. Each tick it sends one
+:class:`~arrl.robot.interface.LegCommand`, per leg:
 
 - stance: ``tau_ff = J^T (-R^T f)`` (the foot pushes the ground with -f) plus the legs' own
   gravity torques, and a joint damping ``kd (qd_des - qd)`` about the joint speeds that keep
@@ -12,9 +15,9 @@ ticks it re-solves the MPC for the stance forces. Each tick it commands, through
 
 Usage (the multi-modal demo drives it chunk by chunk)::
 
-    controller = ConvexMPCLocomotion(sim)      # robot in the quadruped stance; starts in "stand"
+    controller = ConvexMPCLocomotion(robot)    # robot in the quadruped stance; starts in "stand"
     controller.set_command(0.5, 0.0, 0.0)      # trot at 0.5 m/s (ramped)
-    controller.step(sim.ticks(2.0))
+    controller.step(round(2.0 / robot.dt))
     controller.stop()                          # ramp to zero, trot in place, then stand
     while not controller.settled:
         controller.step(10)
@@ -25,6 +28,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from arrl.controllers.mpc.gait import STAND, TROT, Gait
@@ -32,8 +36,9 @@ from arrl.controllers.mpc.legs import LegKinematics
 from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig, Solution
 from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew, yaw_rotations
 from arrl.controllers.mpc.swing import raibert_footholds, swing_point
+from arrl.robot.interface import LegCommand, Robot, RobotState
+from arrl.robot.model import build_model
 from arrl.robot.poses import quadruped_stance
-from arrl.sim.simulator import RobotState, Simulator
 
 N_LEGS = 4
 
@@ -80,25 +85,29 @@ class LocomotionConfig:
 
 
 class ConvexMPCLocomotion:
-    """Trot or stand on a :class:`Simulator` under convex MPC; the robot must be on its four feet.
+    """Trot or stand on a :class:`~arrl.robot.interface.Robot` under convex MPC; the robot must be
+    on its four feet.
 
     Args:
-        sim: the simulator, with the robot in (or near) the quadruped stance.
+        robot: the robot, in (or near) the quadruped stance; its readings must carry an estimate.
         config: controller options.
     """
 
-    def __init__(self, sim: Simulator, config: LocomotionConfig = LocomotionConfig()):
-        self.sim, self.config = sim, config
-        stance = quadruped_stance(sim.params)
-        self.body = SingleRigidBody.from_model(sim.model, stance.q)
-        self.legs = LegKinematics(sim.params)
-        self.mpc_dt = config.ticks_per_mpc * sim.dt
+    def __init__(self, robot: Robot, config: LocomotionConfig = LocomotionConfig()):
+        self.robot, self.config = robot, config
+        self.dt = robot.dt
+        stance = quadruped_stance(robot.params)
+        self._model = build_model(robot.params)  # the controller's own model of the robot
+        self._model_data: mujoco.MjData | None = None
+        self.body = SingleRigidBody.from_model(self._model, stance.q)
+        self.legs = LegKinematics(robot.params)
+        self.mpc_dt = config.ticks_per_mpc * self.dt
         self.mpc = ConvexMPC(self.body, self.mpc_dt, config.mpc)
         self.body_height = config.body_height if config.body_height is not None else float(stance.base_pos[2])
-        self.foot_radius = sim.params.foot_radius
+        self.foot_radius = robot.params.foot_radius
         self.period_ticks = config.gait_period_steps * config.ticks_per_mpc
-        self.swing_time = (1.0 - TROT.duty) * self.period_ticks * sim.dt
-        self.stance_time = TROT.duty * self.period_ticks * sim.dt
+        self.swing_time = (1.0 - TROT.duty) * self.period_ticks * self.dt
+        self.stance_time = TROT.duty * self.period_ticks * self.dt
         self._gains_stance = (np.zeros(3), np.asarray(config.stance_kd, float))
         self._gains_swing = (np.asarray(config.swing_kp, float), np.asarray(config.swing_kd, float))
 
@@ -111,8 +120,11 @@ class ConvexMPCLocomotion:
         self.gait: Gait = STAND
         self._contact = np.ones(N_LEGS, bool)
         self._gain_mask: np.ndarray | None = None
+        self._kp = self._kd = None
+        self._command: LegCommand | None = None
         self._forces = np.tile([0.0, 0.0, self.body.mass * GRAVITY / N_LEGS], (N_LEGS, 1))
-        state = sim.state()
+        state = self._estimate()
+        self.time = state.time
         self._swing_start = state.foot_pos.copy()
         self._footholds = state.foot_pos.copy()
         self._hold_stand(state)
@@ -149,25 +161,48 @@ class ConvexMPCLocomotion:
     @property
     def settled(self) -> bool:
         """Standing on four feet, still for ``settle_time``: ready for a transition."""
-        return self._still_since is not None and self.sim.time - self._still_since >= self.config.settle_time
+        return self._still_since is not None and self.time - self._still_since >= self.config.settle_time
 
     @property
     def gait_name(self) -> str:
         return self.gait.name
 
     def step(self, n_ticks: int) -> None:
-        """Advance ``n_ticks`` physics ticks under control."""
-        sim, cfg = self.sim, self.config
+        """Advance ``n_ticks`` leg-controller ticks under control: read, command, send, per tick."""
+        cfg = self.config
         for _ in range(n_ticks):
-            state = sim.state()
+            state = self._estimate()
+            self.time = state.time
             self._advance_gait(state)
             if self._tick % cfg.ticks_per_mpc == 0:
                 self._mpc_update(state)
             if self._tick % cfg.leg_update_ticks == 0:
-                self._command_legs(state)
-            sim.step(1)
+                self._command = self._command_legs(state)
+            self.robot.send(self._command)  # between leg updates the last command holds
             self._tick += 1
             self._gait_tick = (self._gait_tick + 1) % self.period_ticks
+
+    def _estimate(self) -> RobotState:
+        state = self.robot.read().estimate
+        if state is None:
+            raise ValueError("convex MPC needs the robot's full state estimate (base pose and velocity, feet); "
+                             "this robot reports attitude and joints only")
+        return state
+
+    def _bias_torques(self, state: RobotState) -> np.ndarray:
+        """(4, 3) the legs' gravity and velocity-product torques: the robot's own where it reports
+        them, else from the controller's model at the estimated state."""
+        if state.bias_torque is not None:
+            return state.bias_torque.reshape(N_LEGS, 3)
+        m = self._model
+        if self._model_data is None:
+            self._model_data = mujoco.MjData(m)
+        d = self._model_data
+        d.qpos[:3], d.qpos[3:7], d.qpos[7:] = state.base_pos, state.base_quat, state.q
+        d.qvel[:3], d.qvel[3:6], d.qvel[6:] = state.base_vel, state.omega_body, state.qd
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        return d.qfrc_bias[6:].reshape(N_LEGS, 3).copy()
 
     # --- gait ---------------------------------------------------------------------------
     @property
@@ -283,12 +318,12 @@ class ConvexMPCLocomotion:
         horizon = np.repeat(feet[None], len(contact), axis=0)
         moved = self._contact & np.logical_or.accumulate(~contact, axis=0)  # in stance now, swung since
         shift = np.zeros(3)
-        shift[:2] = command_velocity * self.period_ticks * self.sim.dt
+        shift[:2] = command_velocity * self.period_ticks * self.dt
         horizon[moved] += shift
         return horizon
 
     # --- leg control ------------------------------------------------------------------------
-    def _command_legs(self, state: RobotState) -> None:
+    def _command_legs(self, state: RobotState) -> LegCommand:
         cfg = self.config
         rot = state.base_rot
         q = state.q.reshape(N_LEGS, 3)
@@ -310,14 +345,12 @@ class ConvexMPCLocomotion:
             foot_velocity[swing] = vel_body[swing]
             tau[swing] = 0.0
         if cfg.leg_bias_compensation:
-            tau += self.sim.data.qfrc_bias[6:].reshape(N_LEGS, 3)
+            tau += self._bias_torques(state)
         qd_des = np.linalg.solve(jac, foot_velocity[..., None])[..., 0]
         np.clip(qd_des, -cfg.max_joint_speed_target, cfg.max_joint_speed_target, out=qd_des)
         if self._gain_mask is None or np.any(self._gain_mask != contact):
             self._gain_mask = contact.copy()
-            kp = np.where(contact[:, None], self._gains_stance[0], self._gains_swing[0]).ravel()
-            kd = np.where(contact[:, None], self._gains_stance[1], self._gains_swing[1]).ravel()
-            self.sim.command(q_des.ravel(), qd_des.ravel(), tau.ravel(), kp, kd)
-        else:
-            self.sim.command(q_des.ravel(), qd_des.ravel(), tau.ravel())
+            self._kp = np.where(contact[:, None], self._gains_stance[0], self._gains_swing[0]).ravel()
+            self._kd = np.where(contact[:, None], self._gains_stance[1], self._gains_swing[1]).ravel()
+        return LegCommand(q_des.reshape(1, -1), self._kp, self._kd, qd_des.ravel(), tau.ravel())
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from arrl.learning.agents import RLConfig
-from arrl.learning.config import PRESETS, TrainConfig, resolve_config
+from arrl.learning.config import PRESETS, TrainConfig, applicable, resolve_config
 
 PAPER_GAITS = ("sine", "rose", "triangle", "line")  # the column order of the paper's Tables I and II
 PAPER_OPTIMISERS = ("tbpsa", "bo", "cmaes")  # the row order of the paper's tables
@@ -137,9 +137,9 @@ class SweepSpec:
         """Seed-major, so that an interrupted sweep has whole seeds of every method first."""
         return [Trial(method, seed) for seed in self.seeds for method in self.methods()]
 
-    def trial_overrides(self) -> dict:
-        """The JSON config file every trial's ``arrl train --config`` reads."""
-        return {**SWEEP_DEFAULTS, **self.overrides}
+    def trial_overrides(self, trial: Trial) -> dict:
+        """The JSON config file a trial's ``arrl train --config`` reads: the overrides that apply to its family."""
+        return applicable({**SWEEP_DEFAULTS, **self.overrides}, trial.method.agent, trial.method.optimiser)
 
     def train_args(self, trial: Trial) -> list[str]:
         """``arrl train`` arguments of a trial, besides ``--config``, ``--out`` and ``--resume``."""
@@ -154,7 +154,7 @@ class SweepSpec:
     def train_config(self, trial: Trial) -> TrainConfig:
         """The config ``arrl train`` resolves for the trial (preset, then overrides, then its flags)."""
         m = trial.method
-        return resolve_config(self.preset, None, **{**self.trial_overrides(), "agent": m.agent,
+        return resolve_config(self.preset, None, **{**self.trial_overrides(trial), "agent": m.agent,
                                                    "optimiser": m.optimiser, "gait": m.gait, "seed": trial.seed,
                                                    "steps": self.steps})
 

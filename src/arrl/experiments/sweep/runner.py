@@ -405,7 +405,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, options: SweepOptions | None = N
         manifest = Manifest.open(root, spec, options.command)
         trials = {t.name: t for t in spec.trials()}
         budget = {name: spec.train_config(t).steps for name, t in trials.items()}
-        overrides_json = json.dumps(spec.trial_overrides(), indent=2, sort_keys=True) + "\n"
+        overrides_json = {name: json.dumps(spec.trial_overrides(t), indent=2, sort_keys=True) + "\n"
+                          for name, t in trials.items()}
         todo, skipped = collections.deque(), 0
         for name, trial in trials.items():
             entry = manifest.entry(name)
@@ -413,7 +414,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, options: SweepOptions | None = N
                 skipped += 1
                 entry["status"] = "done"
                 continue
-            _prepare(root, spec, trial, entry, overrides_json)
+            _prepare(root, spec, trial, entry, overrides_json[name])
             entry["status"] = "pending"
             todo.append(name)
         manifest.save()

@@ -1,10 +1,16 @@
-"""The small robot interface the runtime drives, and the limits every command is held to.
+"""The one robot interface every controller drives, and the limits every deployed command is held to.
 
 A :class:`Robot` gives a :class:`RobotReading` (torso attitude and rate, joint encoders, the
-reading's age) and takes a :class:`LegCommand`: per joint the leg-controller law of MIT
-Cheetah-Software, ``tau = kp (q_des - q) + kd (qd_des - qd) + tau_ff``. ``q_des`` has one row per
-leg-controller tick of the control period: the simulator plays them tick by tick, the LCM bridge
-sends the first (the robot's leg controller holds it for the period).
+reading's age, and where the robot has one, its full state estimate) and takes a
+:class:`LegCommand`: per joint the leg-controller law of MIT Cheetah-Software,
+``tau = kp (q_des - q) + kd (qd_des - qd) + tau_ff``. ``q_des`` has one row per leg-controller
+tick (``Robot.dt``): the simulator plays them tick by tick, the LCM bridge sends the first (the
+robot's leg controller holds it).
+
+Convex MPC, both transitions, the bipedal walking controller and its graceful stop
+(:mod:`arrl.modes`) all run on this interface alone, so the mode machine that switches between
+them (:mod:`arrl.modes.machine`) runs the same on :class:`~arrl.sim.simulator.Simulator`, on the
+profiled :class:`~arrl.robots.sim_robot.SimRobot` and over LCM (:mod:`arrl.deploy.lcm_bridge`).
 
 :class:`CommandLimits` clips a command before it is sent: q_des into the hard joint ranges, and
 into the band where the PD torque at the measured state stays within the torque limits;
@@ -17,11 +23,56 @@ stop sends.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+if TYPE_CHECKING:  # the interface itself needs neither MuJoCo nor the simulator
+    from arrl.robot.params import RobotParams
+
 N_JOINTS = 12
+
+
+@dataclass
+class RobotState:
+    """The robot's full state at one instant, as the controllers read it (a reading's estimate).
+    World frame unless named otherwise; fields a robot cannot know are None (the LCM bridge's contacts)."""
+
+    time: float
+    base_pos: np.ndarray  # torso centre (3,)
+    base_quat: np.ndarray  # (w, x, y, z)
+    base_rot: np.ndarray  # (3, 3) body-to-world
+    rpy: np.ndarray  # (roll, pitch, yaw), Y-Z-X, pitch nose-up positive (arrl.robot.attitude)
+    base_vel: np.ndarray  # linear velocity of the torso centre (3,)
+    omega_world: np.ndarray  # angular velocity (3,)
+    omega_body: np.ndarray  # angular velocity in the body frame (3,)
+    q: np.ndarray  # joint angles (12,), JOINT_NAMES order
+    qd: np.ndarray  # joint speeds (12,)
+    tau: np.ndarray  # joint torques applied in the last tick (12,)
+    foot_pos: np.ndarray  # foot centres (4, 3), LEG_NAMES order
+    foot_contact: np.ndarray | None  # (4,) bool
+    stick_contact: np.ndarray | None  # (2,) bool, hind legs RR, RL
+    fallen: bool  # body, abad, thigh or knee on the floor (False where the robot cannot tell)
+    finite: bool  # every value finite (the simulator: no NaN, no MuJoCo divergence reset)
+    # (12,) the joints' gravity and velocity-product torques from the robot's model, as the last
+    # tick computed them (convex MPC compensates them); None: a robot without the model's view
+    bias_torque: np.ndarray | None = None
+
+    @property
+    def height(self) -> float:
+        return float(self.base_pos[2])
+
+    @property
+    def roll(self) -> float:
+        return float(self.rpy[0])
+
+    @property
+    def pitch(self) -> float:
+        return float(self.rpy[1])
+
+    @property
+    def yaw(self) -> float:
+        return float(self.rpy[2])
 
 
 @dataclass
@@ -35,6 +86,10 @@ class RobotReading:
     q: np.ndarray  # (12,) joint angles (encoders), rad
     qd: np.ndarray  # (12,) joint speeds, rad/s
     age: float = 0.0  # s since the older of the reading's sources last refreshed (0 on the simulator)
+    # the full state (base pose and velocity, feet, contacts) where the robot estimates it, in the
+    # same sensor frame as the fields above; what convex MPC and the transitions' checks need. None:
+    # the robot reports attitude and encoders only (the bipedal walking controller needs no more)
+    estimate: RobotState | None = None
 
 
 @dataclass
@@ -54,15 +109,22 @@ class LegCommand:
 
 
 class Robot(Protocol):
-    """The runtime's view of a robot: the MuJoCo simulator or the LCM bridge."""
+    """A robot as every controller meets it: the simulator, a profiled simulator, the LCM bridge."""
 
-    control_period: float  # s between commands (0.02: 50 Hz)
+    params: "RobotParams"  # the robot's description (kinematics, joint and torque limits)
+    dt: float  # s per leg-controller tick: one row of LegCommand.q_des
 
     def read(self) -> RobotReading:
         """The latest reading (non-blocking)."""
 
     def send(self, command: LegCommand) -> None:
-        """Send one period's command (already within the limits)."""
+        """Carry out a command: each row of ``q_des`` for one tick (a real robot holds the first)."""
+
+
+class RealtimeRobot(Robot, Protocol):
+    """A robot that lives in wall-clock time (:func:`arrl.deploy.loop.run_realtime`)."""
+
+    control_period: float  # s between commands (0.02: 50 Hz)
 
     def close(self) -> None:
         """Leave the robot safe (the LCM bridge sends damping) and free resources."""

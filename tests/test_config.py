@@ -1,0 +1,163 @@
+"""TrainConfig says everything: the env options typed from BipedalWalkConfig, every value resolved in
+config.json, family values refused when contradicted, presets that fit every family, old run folders."""
+
+import dataclasses
+import json
+
+import pytest
+
+from arrl.cli.main import main
+from arrl.envs.bipedal import BipedalWalkConfig
+from arrl.learning.config import (ARRL_DEFAULTS, FAMILY_DEFAULTS, FAMILY_FIXED, PRESETS, TrainConfig, TrainEnvConfig,
+                                  applicable, resolve_config)
+from arrl.learning.trainer import Trainer, make_env
+
+FAMILIES = {"arrl": ("td3", "cmaes"), "rl": ("sac", "none"), "bb": ("none", "cmaes")}
+# null in config.json only for what a family lacks, or an option that is off
+MAY_BE_NULL = {"arrl": {"rl.updates_per_env_step"}, "rl": {"rl.updates_per_env_step", "optimiser_budget"},
+               "bb": {"rl.updates_per_env_step", "rl.learning_rate"}}
+
+
+def nulls(data: dict, prefix: str = "") -> set[str]:
+    found = set()
+    for key, value in data.items():
+        if isinstance(value, dict):
+            found |= nulls(value, f"{prefix}{key}.")
+        elif value is None:
+            found.add(prefix + key)
+    return found
+
+
+def test_env_options_are_bipedal_walk_config_fields_with_its_defaults():
+    env = {f.name: f for f in dataclasses.fields(BipedalWalkConfig)}
+    options = dataclasses.fields(TrainEnvConfig)
+    assert {f.name for f in options} == set(env) - {"gait", "base_controller", "residual_scale", "residual_form",
+                                                     "profile", "theta", "controller", "params", "model_options"}
+    for f in options:
+        assert (f.type, f.default) == (env[f.name].type, env[f.name].default), f.name
+    assert TrainConfig().episode_steps == BipedalWalkConfig().max_steps
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        TrainEnvConfig().max_steps = 3
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_config_json_round_trips_with_every_value_resolved(family):
+    agent, optimiser = FAMILIES[family]
+    config = TrainConfig(agent=agent, optimiser=optimiser, env_kwargs={"max_steps": 60, "settle_ticks": [2, 5]})
+    text = json.dumps(config.to_dict())
+    again = TrainConfig(**json.loads(text))
+    assert again == config and json.dumps(again.to_dict()) == text
+    assert isinstance(again.env_kwargs, TrainEnvConfig) and again.env_kwargs.settle_ticks == (2, 5)
+    assert nulls(json.loads(text)) <= MAY_BE_NULL[family]
+    assert json.loads(text)["env_kwargs"]["max_steps"] == 60 == again.episode_steps
+    quick = resolve_config("quick", agent=agent, optimiser=optimiser).to_dict()
+    assert nulls(quick) <= MAY_BE_NULL[family]
+
+
+def test_the_trainer_builds_its_envs_from_the_env_options():
+    config = TrainConfig(agent="sac", optimiser="none", env_kwargs={"max_steps": 40, "alive_bonus": 0.3})
+    env = make_env(config)
+    assert (env.config.max_steps, env.config.alive_bonus, env.config.base_controller) == (40, 0.3, False)
+    assert env.config.effective_residual_scale == config.residual_scale == 1.0
+
+
+@pytest.mark.parametrize("options, named", [
+    ({"max_steps": "60"}, "max_steps must be int"), ({"hind_hips_only": 1}, "hind_hips_only must be bool"),
+    ({"settle_ticks": [5, 2]}, "settle_ticks"), ({"reset_mode": "teleport"}, "reset_mode"),
+    ({"theta": [0.1]}, "must not set theta"), ({"params": {}}, "must not set params"),
+    ({"gait": "sine"}, "must not set gait"), ({"max_stepz": 1}, "unknown BipedalWalkConfig fields max_stepz"),
+])
+def test_bad_env_options_name_themselves(options, named):
+    with pytest.raises(ValueError, match="env_kwargs") as error:
+        TrainConfig(env_kwargs=options)
+    assert named in str(error.value)
+
+
+def test_a_budget_counts_episodes_of_the_run():
+    config = TrainConfig(steps=6000, episodes_per_update=2, env_kwargs={"max_steps": 100})
+    assert config.optimiser_budget == 6000 // 100 // 2
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_unset_family_fields_take_the_familys_value(family):
+    agent, optimiser = FAMILIES[family]
+    config = TrainConfig(agent=agent, optimiser=optimiser)
+    for name, default in {**ARRL_DEFAULTS, **FAMILY_DEFAULTS.get(family, {})}.items():
+        expected = FAMILY_FIXED[family][name][0] if name in FAMILY_FIXED[family] else default
+        assert getattr(config, name) == expected, name
+    if family == "bb":  # its H is free: one episode per theta' unless set
+        assert config.episodes_per_update == 1
+        assert TrainConfig(agent=agent, optimiser=optimiser, episodes_per_update=3).episodes_per_update == 3
+    for name, (value, _) in FAMILY_FIXED[family].items():  # the family's own value, given, is fine
+        assert getattr(TrainConfig(agent=agent, optimiser=optimiser, **{name: value}), name) == value
+
+
+@pytest.mark.parametrize("agent, optimiser, name, value, family", [
+    ("none", "bo", "optimiser_warmup_episodes", 20, "pure black-box"),
+    ("none", "cmaes", "bb_warmstart_episodes", 10, "pure black-box"),
+    ("td3", "none", "bb_warmstart_episodes", 10, "pure RL"),
+    ("td3", "none", "residual_scale", 0.2, "pure RL"),
+])
+def test_a_value_the_family_contradicts_is_refused(agent, optimiser, name, value, family):
+    with pytest.raises(ValueError, match=f"^{name} {value} contradicts {family}") as error:
+        TrainConfig(agent=agent, optimiser=optimiser, **{name: value})
+    assert "\n" not in str(error.value)
+    with pytest.raises(ValueError, match=f"^{name} {value} contradicts"):
+        resolve_config("quick", agent=agent, optimiser=optimiser, **{name: value})
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_presets_fit_every_family(family):
+    agent, optimiser = FAMILIES[family]
+    for preset in PRESETS:
+        config = resolve_config(preset, agent=agent, optimiser=optimiser)
+        assert config.family == family
+        kept = applicable(PRESETS[preset], agent, optimiser)
+        for name, value in kept.items():
+            if name not in ("rl", "agent", "optimiser"):
+                assert getattr(config, name) == value, (preset, name)
+    quick = resolve_config("quick", agent=agent, optimiser=optimiser)
+    assert (quick.bb_warmstart_episodes > 0) == (family == "arrl")
+    if family == "arrl":
+        assert quick.episodes_per_update == PRESETS["quick"]["episodes_per_update"]
+
+
+def test_a_config_file_value_the_family_contradicts_is_refused(tmp_path):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"optimiser_warmup_episodes": 30}))
+    assert resolve_config("quick", path).optimiser_warmup_episodes == 30  # ARRL
+    with pytest.raises(ValueError, match="optimiser_warmup_episodes 30 contradicts pure black-box"):
+        resolve_config("quick", path, agent="none")
+
+
+def test_the_cli_picks_a_family_on_a_preset(monkeypatch, tmp_path, capsys):
+    import arrl.experiments.training as training
+
+    seen = []
+    monkeypatch.setattr(training, "train_and_report", lambda config, out, **_: seen.append(config) or {})
+    for family, flags in (("bb", ["--agent", "none"]), ("rl", ["--optimiser", "none"])):
+        assert main(["train", "--preset", "quick", *flags, "--out", str(tmp_path / family), "--no-progress"]) == 0
+        assert seen[-1].family == family and seen[-1].bb_warmstart_episodes == 0
+    capsys.readouterr()
+    path = tmp_path / "h3.json"
+    path.write_text(json.dumps({"optimiser_warmup_episodes": 30}))
+    assert main(["train", "--config", str(path), "--agent", "none", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["arrl: error: optimiser_warmup_episodes 30 contradicts pure black-box (agent none): the optimiser "
+                   "is told from the first episode; leave it unset or set it to 0"]
+
+
+def test_a_run_folder_of_the_old_form_still_loads_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    config = TrainConfig(agent="none", optimiser="cmaes", steps=120, eval_every=60, checkpoint_every=60,
+                         eval_episodes=1, video_seconds=0, optimiser_budget=30, env_kwargs={"max_steps": 60})
+    Trainer(config, out, show_progress=False, log=lambda _: None).run()
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["env_kwargs"] == TrainEnvConfig(max_steps=60).to_dict() | {"settle_ticks": [1, 10]}
+    # before env_kwargs was typed: only the options set, and the warm-start profile as null
+    saved.update(env_kwargs={"max_steps": 60}, bb_warmstart_profile=None)
+    (out / "config.json").write_text(json.dumps(saved))
+    longer = dataclasses.replace(TrainConfig(**saved), steps=180)
+    summary = Trainer(longer, out, resume=True, show_progress=False, log=lambda _: None).run()
+    assert summary["main_steps"] >= 180
+    assert json.loads((out / "config.json").read_text())["history"][-1]["steps"] == [120, 180]
