@@ -135,6 +135,7 @@ def _is_damping(msg) -> bool:
     return all(v == 0 for v in msg.kp_joint) and all(v == 0 for v in msg.tau_ff) and all(v > 0 for v in msg.kd_joint)
 
 
+@pytest.mark.realtime
 def test_commands_at_50_hz_in_cheetah_softwares_layout(exported):
     controller, robot, peer = _setup(exported, time_limit_s=2.0)
     result = run_realtime(controller, robot)
@@ -168,6 +169,7 @@ def _walking_then(exported, trigger, safety=None):
     return box["result"], before, after, t0, peer
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("trigger, reason", [
     (lambda c, r, p: setattr(p, "pitch", 1.27 + 0.7), "e_pitch"),
     (lambda c, r, p: r.emergency_stop(), "emergency stop"),
@@ -182,6 +184,7 @@ def test_damping_within_one_period_on_pitch_error_and_stop_request(exported, tri
     assert result.ended == "fault" and reason in result.reason
 
 
+@pytest.mark.realtime
 def test_damping_within_one_period_of_100_ms_silence(exported):
     result, before, after, t0, peer = _walking_then(exported, lambda c, r, p: setattr(p, "silent", True))
     last = max(t for t, _, _ in peer.published)  # the peer's last message, just before it fell silent
