@@ -177,9 +177,13 @@ class WalkController:
     def step(self, reading, action) -> tuple[np.ndarray, np.ndarray]:
         """This step's joint targets (n_ticks, 12) from its reading and the policy's action, and the
         action as clipped to [-1, 1] (8,). :attr:`executed_action` is what reached the joints."""
-        e_pitch = self.base.pitch_ref - float(reading.rpy[1])
-        _, pitch_rate, _ = rpy_rates_scalar(reading.omega_world, reading.rpy)
-        weights = self.weights = self.schedule.update(e_pitch, -pitch_rate)
+        schedule = self.schedule
+        if schedule.config is None and not schedule.stopping:  # direct: every weight 1, no gate to feed
+            weights = self.weights = schedule.update(0.0, 0.0)
+        else:
+            e_pitch = self.base.pitch_ref - float(reading.rpy[1])
+            _, pitch_rate, _ = rpy_rates_scalar(reading.omega_world, reading.rpy)
+            weights = self.weights = schedule.update(e_pitch, -pitch_rate)
         a = self._action
         a[:] = 0.0
         a[: np.size(action)] = np.asarray(action, float).reshape(-1)
