@@ -61,9 +61,15 @@ def test_the_trainer_builds_its_envs_from_the_env_options():
     assert env.config.effective_residual_scale == config.residual_scale == 1.0
 
 
+def test_only_the_rl_phases_training_envs_start_progressively():
+    config = TrainConfig(env_kwargs={"progressive_starts": 0.5})
+    assert make_env(config, training=True).config.progressive_starts == 0.5
+    assert make_env(config).config.progressive_starts == 0.0  # evaluation, black-box episodes, direct rows
+
+
 @pytest.mark.parametrize("options, named", [
     ({"max_steps": "60"}, "max_steps must be int"), ({"hind_hips_only": 1}, "hind_hips_only must be bool"),
-    ({"settle_ticks": [5, 2]}, "settle_ticks"), ({"reset_mode": "teleport"}, "reset_mode"),
+    ({"settle_ticks": [5, 2]}, "settle_ticks"), ({"progressive_starts": 1.5}, "progressive_starts must be in [0, 1]"), ({"reset_mode": "teleport"}, "reset_mode"),
     ({"theta": [0.1]}, "must not set theta"), ({"params": {}}, "must not set params"),
     ({"gait": "sine"}, "must not set gait"), ({"max_stepz": 1}, "unknown BipedalWalkConfig fields max_stepz"),
 ])

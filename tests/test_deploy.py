@@ -61,6 +61,30 @@ def test_runtime_gives_the_sb3_policys_actions_and_episode(exported):
     assert abs(result["return"] - env_result["return"]) < 1e-4 * abs(env_result["return"])
 
 
+def test_a_progressive_start_in_training_is_the_runtimes_progressive_deployment(exported):
+    """``progressive_starts`` trains the residual on exactly the walk that progressive deployment
+    gives it: same weights, targets and rewards, step for step (nominal robot, the same seed)."""
+    from arrl.envs.bipedal import BipedalWalkEnv
+
+    spec = load_export(exported[1]).spec
+    policy = lambda obs: (0.3 * np.sin(obs[6:14])).astype(np.float32)  # a state-dependent residual  # noqa: E731
+    runtime, infos, _ = _runtime_episode(spec, policy, "nominal", seed=4, steps=120, progressive=ProgressiveConfig())
+    env = BipedalWalkEnv(replace(SimulatedRobot(spec, "nominal", max_steps=120).env.config, progressive_starts=1.0))
+    env.set_theta(spec.theta)
+    obs, info = env.reset(seed=4)
+    assert info["progressive"]
+    rewards, weights = [], []
+    for _ in range(120):
+        obs, reward, terminated, truncated, _ = env.step(policy(obs))
+        rewards.append(reward)
+        weights.append(env.walker.weights.as_tuple())
+        if terminated or truncated:
+            break
+    assert len(weights) == len(infos), (len(weights), len(infos), runtime)
+    assert weights == [i.weights for _, i in infos] and weights[0] == (0.0, 0.0, 1.0) and weights[-1][1] > 0
+    assert sum(rewards) == pytest.approx(runtime["return"], abs=1e-9) and len(rewards) == runtime["steps"]
+
+
 def test_schedule_ramps_a_then_the_residual_at_the_robots_rates():
     config = ProgressiveConfig()
     schedule = DeploymentSchedule(config, step_s=0.02)

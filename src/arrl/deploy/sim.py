@@ -21,6 +21,7 @@ class SimulatedRobot:
         from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv
 
         env_kwargs = dict(spec.env)
+        env_kwargs.pop("progressive_starts", None)  # a training option: here the runtime's schedule rules
         if max_steps is not None:
             env_kwargs["max_steps"] = int(max_steps)
         config = BipedalWalkConfig(gait=spec.gait, base_controller=spec.base_controller,

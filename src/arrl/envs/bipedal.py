@@ -42,6 +42,7 @@ from arrl.controllers.base_controller import (
 )
 from arrl.controllers.gaits import check_gait
 from arrl.envs import EPISODE_STEPS
+from arrl.modes.progressive import ProgressiveConfig
 from arrl.modes.walk import RESIDUAL_FORMS, ResidualConfig, WalkController
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
@@ -82,6 +83,10 @@ class BipedalWalkConfig:
     policy_dt: float = 0.02  # s per env step (50 Hz; 10 ticks of 2 ms)
     reset_mode: str = "stance"  # "stance": spawn in the bipedal stance; "transition": stand up from four legs
     settle_ticks: tuple[int, int] = (1, 10)  # random settle after the spawn, ticks (inclusive bounds)
+    # share of episodes, drawn at each reset, that start under progressive deployment's ramps (paper
+    # eqs. 8-9, ProgressiveConfig's defaults) instead of at full weight: the residual also learns to
+    # take over from the states a progressive deployment reaches (the trainer's RL envs only)
+    progressive_starts: float = 0.0
     controller: BaseControllerConfig = BaseControllerConfig()  # stance and front-leg options of pi_theta'
     params: RobotParams = MINI_CHEETAH  # the robot (a perturbed copy gives a perturbed robot)
     model_options: ModelOptions = ModelOptions()  # timestep, integrator, position-mode PD gains
@@ -98,6 +103,8 @@ class BipedalWalkConfig:
             raise ValueError(f"reset_mode must be one of {', '.join(RESET_MODES)}, got {self.reset_mode!r}")
         if self.residual_scale is not None and not self.residual_scale >= 0:
             raise ValueError(f"residual_scale must be >= 0, got {self.residual_scale}")
+        if not 0.0 <= self.progressive_starts <= 1.0:
+            raise ValueError(f"progressive_starts must be in [0, 1], got {self.progressive_starts}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
         lo, hi = self.settle_ticks
@@ -185,6 +192,7 @@ class BipedalWalkEnv(gym.Env):
         high = observation_high(config)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self.walker = walk_controller(config, self._theta)  # direct deployment: every weight 1
+        self._progressive = ProgressiveConfig() if config.progressive_starts > 0 else None
         self._state = None  # what the sensors report (controller and policy)
         self._true_pitch_ref = 0.0
         self._x_start = 0.0
@@ -243,6 +251,10 @@ class BipedalWalkEnv(gym.Env):
             info = self._stand_up_from_quadruped()
         else:
             info = self._spawn_in_stance(options.get("settle_ticks"))
+        progressive = False
+        if self._progressive is not None:  # drawn only when asked for: other runs' streams stay as they were
+            progressive = bool(self.np_random.random() < self.config.progressive_starts)
+            self.walker.set_progressive(self._progressive if progressive else None)
         true = self.robot.true_state()
         self._state = self.robot.read_state(true)
         self.walker.set_theta(self._theta)
@@ -251,7 +263,7 @@ class BipedalWalkEnv(gym.Env):
         self._x_start = float(true.base_pos[0])
         self._steps = 0
         return self._observation(), {"pitch_ref": self.walker.pitch_ref, "x": self._x_start,
-                                     "latency_steps": self.robot.latency_steps, **info}
+                                     "latency_steps": self.robot.latency_steps, "progressive": progressive, **info}
 
     def _spawn_in_stance(self, settle: int | None = None) -> dict:
         pose = self._pose
@@ -277,7 +289,7 @@ class BipedalWalkEnv(gym.Env):
 
     def step(self, action):
         c = self.config
-        targets, a = self.walker.step(self._state, action)
+        targets, _ = self.walker.step(self._state, action)
         self.robot.send(self.walker.command(targets))
         self._steps += 1
         state = self.robot.true_state()
@@ -285,7 +297,8 @@ class BipedalWalkEnv(gym.Env):
 
         x = float(state.base_pos[0])
         distance = x - self._x_start
-        terms = self.reward_terms(state, a, self.walker.limit_hit)
+        # the action that reached the joints: a itself at full weight, less during a progressive start's ramp
+        terms = self.reward_terms(state, self.walker.executed_action, self.walker.limit_hit)
         reward = float(sum(terms.values()))
         pitch_error = state.pitch - self._true_pitch_ref
         terminated = self.has_fallen(state)

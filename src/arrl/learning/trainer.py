@@ -69,17 +69,24 @@ class TrainingInterrupted(KeyboardInterrupt):
                          f"continue with: arrl train --resume --out {checkpoint.parent.parent}")
 
 
-def make_env(config: TrainConfig, profile: str | None = None):
-    """The bipedal env of a run (base controller off for pure RL) on ``profile`` (default: the training one)."""
+def make_env(config: TrainConfig, profile: str | None = None, training: bool = False):
+    """The bipedal env of a run (base controller off for pure RL) on ``profile`` (default: the training one).
+
+    ``training``: an RL-phase training env, the only one with the run's ``progressive_starts``;
+    every other (evaluation, black-box episodes, deployment's direct rows) starts at full weight.
+    """
     from arrl.envs.bipedal import BipedalWalkEnv
 
+    options = config.env_kwargs.to_dict()
+    if not training:
+        options["progressive_starts"] = 0.0
     return BipedalWalkEnv(
         gait=config.gait,
         base_controller=config.family != "rl",
         residual_scale=config.residual_scale,
         residual_form=config.residual_form,
         profile=config.profile if profile is None else profile,
-        **config.env_kwargs.to_dict(),
+        **options,
     )
 
 
@@ -170,7 +177,7 @@ class Trainer:
 
     def _make_model(self) -> None:
         c = self.config
-        self.vec_env = make_vec_env(lambda: make_env(c), c.n_envs)
+        self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs)
         self.vec_env.env_method("set_theta", self.scheduler.theta)
         self.model = make_agent(c.agent, self.vec_env, c.rl, seed=c.seed, total_steps=c.steps)
 
@@ -192,7 +199,7 @@ class Trainer:
             c = self.config
             cls = resolve_agent_class(c.agent)
             torch.set_num_threads(c.rl.torch_threads)
-            self.vec_env = make_vec_env(lambda: make_env(c), c.n_envs)
+            self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs)
             restore_envs(self.vec_env, saved["envs"])
             # loaded without an env: SB3 would reseed the envs (and us) on load; RNGs are restored below
             self.model = cls.load(folder / "agent.zip", device="cpu")

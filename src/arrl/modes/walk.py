@@ -104,6 +104,7 @@ class WalkController:
         self.observe_gait_state = observe_gait_state
         self._obs_low = np.asarray(observation_low, np.float32)
         self._obs_high = np.asarray(observation_high, np.float32)
+        self._stop_seconds = float(stop_seconds)
         self.schedule = DeploymentSchedule(progressive, self.step_s, stop_seconds)
         self.theta = as_theta(theta, self.gait) if base_controller else np.zeros(len(THETA_NAMES))
         self._base_on = base_controller
@@ -119,6 +120,11 @@ class WalkController:
         """theta' from the next :meth:`start` on (ignored with the base controller off)."""
         if self._base_on:
             self.theta = as_theta(theta, self.gait)
+
+    def set_progressive(self, progressive: ProgressiveConfig | None) -> None:
+        """Direct (None) or progressive deployment from the next :meth:`start` on."""
+        if progressive != self.schedule.config:
+            self.schedule = DeploymentSchedule(progressive, self.step_s, self._stop_seconds)
 
     def start(self, pitch_ref: float) -> None:
         """Balance around ``pitch_ref`` (the pitch read when the robot stands): a fresh gait cycle,
