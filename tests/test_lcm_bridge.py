@@ -255,6 +255,10 @@ def _fuzz(exported, seconds: float) -> tuple[int, int]:
         except ValueError:
             pass  # no plausible state to start from within the timeout: nothing was sent
         sessions += 1
+    # the bridge's receive thread dispatched the bus to the peer and is gone: hand the peer what a
+    # loaded machine left queued, so every message sent is checked
+    while lc.handle_timeout(50) > 0:
+        pass
     peer.stop()
     return _check_limits(peer, sent), sessions
 
