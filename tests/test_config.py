@@ -120,12 +120,24 @@ def test_presets_fit_every_family(family):
         assert config.family == family
         kept = applicable(PRESETS[preset], agent, optimiser)
         for name, value in kept.items():
-            if name not in ("rl", "agent", "optimiser"):
+            if name not in ("rl", "agent", "optimiser", "env_kwargs"):
                 assert getattr(config, name) == value, (preset, name)
+        for name, value in kept.get("env_kwargs", {}).items():
+            assert getattr(config.env_kwargs, name) == value, (preset, name)
     quick = resolve_config("quick", agent=agent, optimiser=optimiser)
     assert (quick.bb_warmstart_episodes > 0) == (family == "arrl")
+    # progressive starts ramp a gait, then a residual: only ARRL has both
+    assert quick.env_kwargs.progressive_starts == (0.5 if family == "arrl" else 0.0)
     if family == "arrl":
         assert quick.episodes_per_update == PRESETS["quick"]["episodes_per_update"]
+
+
+@pytest.mark.parametrize("agent, optimiser, family", [("td3", "none", "pure RL"), ("none", "cmaes", "pure black-box")])
+def test_progressive_starts_outside_arrl_are_refused(agent, optimiser, family):
+    with pytest.raises(ValueError, match=f"^env_kwargs.progressive_starts 0.5 contradicts {family}"):
+        resolve_config("quick", agent=agent, optimiser=optimiser, env_kwargs={"progressive_starts": 0.5})
+    assert resolve_config("quick", agent=agent, optimiser=optimiser,
+                          env_kwargs={"progressive_starts": 0.0}).env_kwargs.progressive_starts == 0.0
 
 
 def test_a_config_file_value_the_family_contradicts_is_refused(tmp_path):

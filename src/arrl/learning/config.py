@@ -109,9 +109,12 @@ def applicable(values: dict, agent: str, optimiser: str) -> dict:
     ARRL and the CMA-ES restarts with another optimiser."""
     family = family_of(agent, optimiser)
     own = set(FAMILY_FIXED[family]) | set(FAMILY_DEFAULTS.get(family, {}))
-    return {name: value for name, value in values.items()
+    kept = {name: value for name, value in values.items()
             if name not in own and not (family != "arrl" and name.startswith("bb_warmstart_"))
             and not (optimiser != "cmaes" and name == "optimiser_restarts")}
+    if family != "arrl" and "progressive_starts" in kept.get("env_kwargs", {}):
+        kept["env_kwargs"] = {k: v for k, v in kept["env_kwargs"].items() if k != "progressive_starts"}
+    return kept
 
 
 @dataclass
@@ -188,6 +191,10 @@ class TrainConfig:
         if isinstance(self.env_kwargs, dict):
             self.env_kwargs = TrainEnvConfig.from_dict(self.env_kwargs)
         BipedalWalkConfig(residual_form=self.residual_form)  # an unknown name fails here
+        if self.env_kwargs.progressive_starts > 0 and self.family != "arrl":
+            raise ValueError(f"env_kwargs.progressive_starts {self.env_kwargs.progressive_starts} contradicts "
+                             f"{FAMILY_NAMES[self.family]}: it ramps in a gait and then a residual, which only "
+                             f"ARRL's RL phase has; leave it unset or set it to 0")
         self._resolve_family_fields()
         if self.bb_warmstart_profile is None:
             self.bb_warmstart_profile = self.profile
@@ -301,6 +308,11 @@ PRESETS = {
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
         "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -3.0},
+        # 3. Half the RL phase's training episodes start under progressive deployment's ramps (paper
+        #    eqs. 8-9): the residual also learns the states a progressive start passes through. Without
+        #    them the quick residual fell 7/10 directly and 10/10 progressively on low_friction; with
+        #    them (seed 0) 0/10 and 0/10, and 1/10 falls on randomised:0.1 against 2/10 (README).
+        "env_kwargs": {"progressive_starts": 0.5},
     },
 }
 

@@ -555,6 +555,8 @@ class Trainer:
         c = self.config
         self.progress = TrainProgress(total=c.steps + c.bb_warmstart_episodes * c.episode_steps, family=c.family,
                                       names=self.names, enabled=self.show_progress)
+        if self.counters.evaluations:  # resumed: the line shows the restored best, not nan
+            self.progress.best_eval = self.counters.best_return
         try:
             with self.progress:
                 self.progress.advance(self.counters.env_steps)
