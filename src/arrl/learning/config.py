@@ -309,9 +309,10 @@ PRESETS = {
         "checkpoint_every": 100_000,
         "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -3.0},
         # 3. Half the RL phase's training episodes start under progressive deployment's ramps (paper
-        #    eqs. 8-9): the residual also learns the states a progressive start passes through. Without
-        #    them the quick residual fell 7/10 directly and 10/10 progressively on low_friction; with
-        #    them (seed 0) 0/10 and 0/10, and 1/10 falls on randomised:0.1 against 2/10 (README).
+        #    eqs. 8-9): the residual also learns the states a progressive start passes through. Seed 0
+        #    on low_friction: 7/10 falls directly and 10/10 progressively without them, 0/10 and 0/10
+        #    with them; seeds 1 and 2 still fall there, and seed 1 more often progressively on
+        #    real_robot (README, three seeds).
         "env_kwargs": {"progressive_starts": 0.5},
     },
 }
