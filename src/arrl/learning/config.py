@@ -98,6 +98,10 @@ FAMILY_FIXED = {
     "bb": {"bb_warmstart_episodes": (0, "a black-box warm start only runs before ARRL"),
            "optimiser_warmup_episodes": (0, "the optimiser is told from the first episode")},
 }
+# ... the env options that only ARRL has a use for (a value outside it is refused; a preset's is dropped) ...
+ARRL_ONLY_ENV_OPTIONS = {
+    "progressive_starts": (0.0, "it ramps in a gait and then a residual, which only ARRL's RL phase has"),
+}
 # ... and those whose default a family changes, left free to set: pure black-box scores each theta'
 # on one episode (the paper's H = 1; `arrl gait-search` on 2)
 FAMILY_DEFAULTS = {"bb": {"episodes_per_update": 1}}
@@ -112,8 +116,8 @@ def applicable(values: dict, agent: str, optimiser: str) -> dict:
     kept = {name: value for name, value in values.items()
             if name not in own and not (family != "arrl" and name.startswith("bb_warmstart_"))
             and not (optimiser != "cmaes" and name == "optimiser_restarts")}
-    if family != "arrl" and "progressive_starts" in kept.get("env_kwargs", {}):
-        kept["env_kwargs"] = {k: v for k, v in kept["env_kwargs"].items() if k != "progressive_starts"}
+    if family != "arrl" and "env_kwargs" in kept:
+        kept["env_kwargs"] = {k: v for k, v in kept["env_kwargs"].items() if k not in ARRL_ONLY_ENV_OPTIONS}
     return kept
 
 
@@ -191,10 +195,11 @@ class TrainConfig:
         if isinstance(self.env_kwargs, dict):
             self.env_kwargs = TrainEnvConfig.from_dict(self.env_kwargs)
         BipedalWalkConfig(residual_form=self.residual_form)  # an unknown name fails here
-        if self.env_kwargs.progressive_starts > 0 and self.family != "arrl":
-            raise ValueError(f"env_kwargs.progressive_starts {self.env_kwargs.progressive_starts} contradicts "
-                             f"{FAMILY_NAMES[self.family]}: it ramps in a gait and then a residual, which only "
-                             f"ARRL's RL phase has; leave it unset or set it to 0")
+        for name, (fixed, why) in ARRL_ONLY_ENV_OPTIONS.items():
+            value = getattr(self.env_kwargs, name)
+            if self.family != "arrl" and value != fixed:
+                raise ValueError(f"env_kwargs.{name} {value} contradicts {FAMILY_NAMES[self.family]}: {why}; "
+                                 f"leave it unset or set it to {fixed:g}")
         self._resolve_family_fields()
         if self.bb_warmstart_profile is None:
             self.bb_warmstart_profile = self.profile
