@@ -99,6 +99,9 @@ def test_schedule_ramps_a_then_the_residual_at_the_robots_rates():
     assert np.all(residual[amplitude < 0.8] == 0)  # the residual waits for 80 % of A_set
     assert residual[-1] == 1.0 and amplitude[-1] == 1.0
     assert np.diff(residual).max() == pytest.approx(0.1)  # +0.01 per tick
+    full = int(np.argmax((amplitude == 1.0) & (residual == 1.0)))  # the first step at full weight
+    assert residual[full - 1] < 1.0 and schedule.full_weight_step == full
+    assert DeploymentSchedule(None, step_s=0.02).full_weight_step == 0  # direct: full weight from the start
 
 
 def test_schedule_holds_both_ramps_while_the_gate_fails():
@@ -215,6 +218,9 @@ def test_evaluate_progressive_on_a_profile(exported):
     report = evaluate_run(exported[0], "low_friction", 1, 7, progressive=True)
     assert report["deployment"] == "progressive" and "policy_exploring" not in report
     assert report["policy"]["mean_steps"] == 60 and "stops" in report["policy"]  # the run's 60-step episodes
+    # 60 steps: the ramps (20 steps of PD alone, then about 40 more) end inside, or just not
+    policy = report["policy"]
+    assert len(policy["full_weight_steps"]) == 1 and 0 <= policy["falls_after_ramps"] <= policy["falls"]
 
 
 def test_ramping_the_step_length_with_a_starts_from_the_stance(exported):
@@ -232,3 +238,22 @@ def test_ramping_the_step_length_with_a_starts_from_the_stance(exported):
         assert info.weights[0] == 0.0
         moving = np.abs(hind - stance[[7, 8, 10, 11]]).max()
         assert (moving < 1e-12) == ramp_dx
+
+
+def test_falls_after_the_ramps_are_told_apart(exported):
+    """A fall once A and the residual are at full weight is the policy's own (the table's
+    'after the ramps'): a constant hind residual of 1 topples the robot some steps after the
+    ramps end; pi_theta' alone, over the same steps, does not fall."""
+    from arrl.experiments.deployment import deployed_episodes, table_markdown
+
+    spec = load_export(exported[1]).spec
+    push = np.r_[np.zeros(4), np.ones(4)].astype(np.float32)
+    pushed = deployed_episodes(spec, lambda obs: push, "nominal", 2, 0, max_steps=300)
+    alone = deployed_episodes(spec, None, "nominal", 2, 0, max_steps=300)
+    assert pushed["falls"] == pushed["falls_after_ramps"] == 2 and alone["falls"] == 0
+    full = pushed["full_weight_steps"]
+    assert all(f is not None and f < n for f, n in zip(full, pushed["steps"])), (full, pushed["steps"])
+    row = {"source": "s", "profile": "nominal", "episodes": 2, "direct_mean_return": 0.0, "direct_mean_distance": 0.0,
+           "direct_falls": 0, **{f"progressive_{k}": pushed[k] for k in
+                                 ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}}
+    assert "| 2/2 (2) | 0/2 |" in table_markdown([row])

@@ -33,7 +33,7 @@ def run_episode(controller: DeployController, robot, seed: int | None = None, ma
     reading = robot.read()
     controller.start(reading)
     limit = robot.max_steps if max_steps is None else min(max_steps, robot.max_steps)
-    total, steps, terms, clipped, gate_closed = 0.0, 0, {}, 0, 0
+    total, steps, terms, clipped = 0.0, 0, {}, 0
     fell = False
     while steps < limit:
         command, info = controller.step(reading)
@@ -54,7 +54,8 @@ def run_episode(controller: DeployController, robot, seed: int | None = None, ma
         reading = robot.read()
     return {"return": total, "distance": robot.distance, "steps": steps, "fell": fell, "terms": terms,
             "ended": "fell" if fell else _ended(controller), "stop_reason": controller.stop_reason,
-            "fault": controller.fault, "clipped": clipped, "gate_closed_steps": controller.schedule.gate_closed_steps}
+            "fault": controller.fault, "clipped": clipped, "gate_closed_steps": controller.schedule.gate_closed_steps,
+            "full_weight_step": controller.schedule.full_weight_step}
 
 
 @dataclass

@@ -2,7 +2,9 @@
 
 - :func:`deployed_episodes`: episodes of the deployment runtime (:mod:`arrl.deploy`) on the
   simulator, summarised like every other episode list (:func:`arrl.envs.episodes.summarise`),
-  plus ``stops``: episodes a graceful stop ended before the episode's end (not falls);
+  plus ``stops``: episodes a graceful stop ended before the episode's end (not falls), and
+  ``falls_after_ramps``: falls after both ramps had reached full weight (a fall there is the
+  policy's at full weight, from the states the ramps led it to, not one of a partial controller);
 - :func:`evaluate_progressive`: ``arrl evaluate --progressive``, the rows of
   :func:`arrl.experiments.evaluate.evaluate_run` under progressive deployment;
 - :func:`deployment_table`: for runs and theta' files, direct (the policy and pi_theta' as trained:
@@ -29,8 +31,9 @@ TABLE_SEED = 12345  # as arrl evaluate: no training or evaluation seed of a run 
 
 def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
                       progressive: ProgressiveConfig | None = ProgressiveConfig(),
-                      safety: SafetyConfig = SafetyConfig(time_limit_s=None)) -> dict:
-    """``episodes`` runtime episodes from seeds seed, seed + 1, ... on ``profile``; ``policy`` None: zero residual."""
+                      safety: SafetyConfig = SafetyConfig(time_limit_s=None), max_steps: int | None = None) -> dict:
+    """``episodes`` runtime episodes from seeds seed, seed + 1, ... on ``profile``; ``policy`` None: zero residual;
+    ``max_steps`` None: the spec's episode length."""
     from arrl.deploy.loop import run_episode
     from arrl.deploy.sim import SimulatedRobot
     from arrl.envs.episodes import summarise
@@ -38,13 +41,16 @@ def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     act = policy if policy is not None else (lambda obs: np.zeros(spec.action_dim, np.float32))
-    robot = SimulatedRobot(spec, profile)
+    robot = SimulatedRobot(spec, profile, max_steps=max_steps)
     controller = DeployController(spec, act, progressive, safety)
     results = [run_episode(controller, robot, seed + i) for i in range(episodes)]
     robot.close()
     summary = summarise(results)
     summary["stops"] = int(sum(r["ended"] == "stopped" for r in results))
     summary["ended"] = [r["ended"] for r in results]
+    summary["full_weight_steps"] = [r["full_weight_step"] for r in results]
+    summary["falls_after_ramps"] = int(sum(r["fell"] and r["full_weight_step"] is not None
+                                           and r["steps"] > r["full_weight_step"] for r in results))
     return summary
 
 
@@ -71,7 +77,8 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
     def row(theta_row, with_policy: bool) -> dict:
         summary = deployed_episodes(_spec_with_theta(spec, theta_row), policy if with_policy else None, profile,
                                     episodes, seed)
-        return {**{k: summary[k] for k in ROW_FIELDS}, "stops": summary["stops"]}
+        return {**{k: summary[k] for k in ROW_FIELDS}, "stops": summary["stops"],
+                "falls_after_ramps": summary["falls_after_ramps"], "full_weight_steps": summary["full_weight_steps"]}
 
     rows = {"policy": row(theta, True)}
     rows["theta_alone"] = rows["policy"] if policy is None else row(theta, False)
@@ -134,18 +141,18 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
             progressive = deployed_episodes(spec, policy, profile, episodes, seed)
             rows.append({"source": label, "profile": profile, "episodes": episodes,
                          **{f"direct_{k}": direct[k] for k in ("mean_return", "mean_distance", "falls")},
-                         **{f"progressive_{k}": progressive[k] for k in ("mean_return", "mean_distance", "falls", "stops")}})
+                         **{f"progressive_{k}": progressive[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}})
     return rows
 
 
 def table_markdown(rows: list[dict]) -> str:
     """The table as Markdown (README section "From simulation to a robot")."""
     lines = ["| policy | profile | direct return | direct distance (m) | direct falls | progressive return | "
-             "progressive distance (m) | progressive falls | progressive stops |",
+             "progressive distance (m) | progressive falls (after the ramps) | progressive stops |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         n = r["episodes"]
         lines.append(f"| {r['source']} | {r['profile']} | {r['direct_mean_return']:.1f} | {r['direct_mean_distance']:.2f} | "
                      f"{r['direct_falls']}/{n} | {r['progressive_mean_return']:.1f} | {r['progressive_mean_distance']:.2f} | "
-                     f"{r['progressive_falls']}/{n} | {r['progressive_stops']}/{n} |")
+                     f"{r['progressive_falls']}/{n} ({r['progressive_falls_after_ramps']}) | {r['progressive_stops']}/{n} |")
     return "\n".join(lines)

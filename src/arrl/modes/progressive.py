@@ -105,6 +105,8 @@ class DeploymentSchedule:
         self.stopping_since: int | None = None
         self._stop_from = (1.0, 1.0, 1.0)
         self.gate_closed_steps = 0
+        # first step whose weights were all 1 (direct deployment: 0; None: the ramps never ended)
+        self.full_weight_step: int | None = 0 if self.config is None else None
 
     @property
     def stopping(self) -> bool:
@@ -135,6 +137,8 @@ class DeploymentSchedule:
             self.weights = Weights(a * walking, r * walking, p * balance)
         elif self.config is not None:
             self._ramp(self.config)
+            if self.full_weight_step is None and self.weights.amplitude >= 1.0 and self.weights.residual >= 1.0:
+                self.full_weight_step = self.steps
         self.steps += 1
         return self.weights
 
