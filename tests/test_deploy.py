@@ -257,3 +257,24 @@ def test_falls_after_the_ramps_are_told_apart(exported):
            "direct_falls": 0, **{f"progressive_{k}": pushed[k] for k in
                                  ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}}
     assert "| 2/2 (2) | 0/2 |" in table_markdown([row])
+
+
+def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsys):
+    """--start-delay S: A stays 0 for S seconds (the default: the original's 200 ticks, 0.4 s);
+    refused without --progressive and outside its range."""
+    schedule = DeploymentSchedule(ProgressiveConfig(start_delay_s=1.0), step_s=0.02)
+    amplitude = [schedule.update(0.0, 0.0).amplitude for _ in range(60)]
+    assert max(amplitude[:50]) == 0.0 and amplitude[50] > 0.0
+    run, export = exported
+    assert main(["evaluate", "--run", str(run), "--profile", "nominal", "--episodes", "1", "--progressive",
+                 "--start-delay", "0.2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["start_delay_s"] == 0.2 and report["deployment"] == "progressive"
+    assert main(["evaluate", "--run", str(run), "--episodes", "1", "--start-delay", "1"]) == 2
+    assert "add --progressive" in capsys.readouterr().err
+    for bad in ("-1", "21", "nan"):
+        assert main(["deploy", str(export), "--progressive", "--start-delay", bad]) == 2
+        assert "--start-delay" in capsys.readouterr().err
+    assert main(["deploy", str(export), "--robot", "sim", "--progressive", "--start-delay", "0.2", "--seconds", "1",
+                 "--json"]) == 0
+    capsys.readouterr()

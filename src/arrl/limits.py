@@ -48,3 +48,4 @@ SEARCH_SIGMA = Limit(1e-4, 1.0)  # first step in the unit cube of theta'
 FALL_PENALTY = Limit(0.0, 1e6)  # fitness penalty of a fall
 TRAIN_STEPS = Limit(1, 1_000_000_000, integer=True)  # env steps of a training run
 TRAIN_ENVS = Limit(1, 64, integer=True)  # training envs (one subprocess each)
+START_DELAY = Limit(0.0, 20.0, "s")  # progressive deployment: PD balance alone before A ramps (an episode is 20 s)

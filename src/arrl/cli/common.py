@@ -119,3 +119,23 @@ def emit(result: dict, as_json: bool, title: str = "") -> None:
             value = value if len(value) < 160 else value[:157] + "..."
         table.add_row(f"[bold]{key}[/bold]", escape(str(value)))  # "[false, true]" is no style tag
     Console().print(table)
+
+
+def add_start_delay(parser) -> None:
+    """``--start-delay S`` of the commands that deploy progressively (:class:`ProgressiveConfig`'s ``start_delay_s``)."""
+    from arrl import limits
+
+    parser.add_argument("--start-delay", type=bounded(limits.START_DELAY), metavar="S",
+                        help=with_limit("with --progressive: s of PD balance alone before A ramps (default 0.4, "
+                                        "the original robot's 200 ticks; docs/deployment.md)", limits.START_DELAY))
+
+
+def progressive_config(args):
+    """The progressive deployment of ``--progressive`` / ``--start-delay`` (None: direct deployment)."""
+    from arrl.modes.progressive import ProgressiveConfig
+
+    if not getattr(args, "progressive", True):
+        if args.start_delay is not None:
+            raise CliError("--start-delay applies to progressive deployment only; add --progressive")
+        return None
+    return ProgressiveConfig() if args.start_delay is None else ProgressiveConfig(start_delay_s=args.start_delay)

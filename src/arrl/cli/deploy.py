@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from arrl.cli.common import CliError, emit, positive_float, positive_int
+from arrl.cli.common import CliError, add_start_delay, emit, positive_float, positive_int, progressive_config
 
 
 def register(subparsers) -> None:
@@ -31,6 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("--profile", help="sim: reality-gap profile (default: the one the policy was trained on)")
     p.add_argument("--progressive", action="store_true", help="progressive deployment: ramp A, then the residual "
                                                               "(paper eqs. 8-9)")
+    add_start_delay(p)
     p.add_argument("--seconds", type=positive_float,
                    help="time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)")
     p.add_argument("--seed", type=int, default=0, help="sim: seed of the episode")
@@ -47,6 +48,7 @@ def register(subparsers) -> None:
                    help="profile (repeatable; default: the fixed evaluation profiles)")
     p.add_argument("--episodes", type=positive_int, default=5)
     p.add_argument("--seed", type=int, default=12345, help="seed of the first episode")
+    add_start_delay(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deployment_table)
 
@@ -64,7 +66,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_deploy(args) -> int:
-    from arrl.deploy import DeployController, ProgressiveConfig, SafetyConfig, load_export
+    from arrl.deploy import DeployController, SafetyConfig, load_export
 
     if args.robot == "lcm" and args.profile:
         raise CliError("--profile is for --robot sim (a real robot has no profile)")
@@ -74,7 +76,7 @@ def cmd_deploy(args) -> int:
     spec = export.spec
     seconds = args.seconds if args.seconds is not None else (None if args.robot == "sim" else 60.0)
     safety = SafetyConfig(time_limit_s=seconds)
-    controller = DeployController(spec, export.policy, ProgressiveConfig() if args.progressive else None, safety)
+    controller = DeployController(spec, export.policy, progressive_config(args), safety)
     if args.robot == "sim":
         from arrl.deploy.loop import run_episode
         from arrl.deploy.sim import SimulatedRobot
@@ -111,7 +113,7 @@ def cmd_deployment_table(args) -> int:
             raise CliError(f"{source!r} does not exist (give run folders or theta' JSON files)")
     from arrl.experiments.deployment import deployment_table, table_markdown
 
-    rows = deployment_table(args.sources, args.profiles, args.episodes, args.seed)
+    rows = deployment_table(args.sources, args.profiles, args.episodes, args.seed, progressive_config(args))
     if args.json:
         emit({"rows": rows}, True)
     else:

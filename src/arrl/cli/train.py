@@ -12,7 +12,7 @@ from arrl.experiments.evaluate import DEFAULT_SEED
 from arrl.learning.agents import AGENTS
 from arrl.learning.config import DEFAULT_PRESET, PRESETS, applicable, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
-from arrl.cli.common import CliError, bounded, emit, with_limit
+from arrl.cli.common import CliError, add_start_delay, bounded, emit, progressive_config, with_limit
 
 
 def register(subparsers) -> None:
@@ -57,6 +57,7 @@ def register(subparsers) -> None:
                    help=with_limit("seed of the first fresh episode", limits.SEED))
     p.add_argument("--progressive", action="store_true",
                    help="deploy progressively (paper eqs. 8-9): ramp A, then the residual, with the graceful stop")
+    add_start_delay(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
@@ -128,7 +129,7 @@ def cmd_evaluate(args) -> int:
 
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
-    report = evaluate_run(args.run, args.profile, args.episodes, args.seed, progressive=args.progressive)
+    report = evaluate_run(args.run, args.profile, args.episodes, args.seed, progressive=progressive_config(args))
     if args.json:
         emit(report, True)
         return 0

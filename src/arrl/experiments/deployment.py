@@ -62,7 +62,8 @@ def _spec_with_theta(spec, theta):
     return replace(spec, theta=theta_dict(theta))
 
 
-def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, seed: int) -> dict:
+def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, seed: int,
+                         progressive: ProgressiveConfig = ProgressiveConfig()) -> dict:
     """:func:`~arrl.experiments.evaluate.evaluate_run`'s report with every row deployed progressively."""
     from arrl.experiments.evaluate import ROW_FIELDS, _difference
     from arrl.experiments.export import deploy_spec
@@ -76,7 +77,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
 
     def row(theta_row, with_policy: bool) -> dict:
         summary = deployed_episodes(_spec_with_theta(spec, theta_row), policy if with_policy else None, profile,
-                                    episodes, seed)
+                                    episodes, seed, progressive)
         return {**{k: summary[k] for k in ROW_FIELDS}, "stops": summary["stops"],
                 "falls_after_ramps": summary["falls_after_ramps"], "full_weight_steps": summary["full_weight_steps"]}
 
@@ -89,6 +90,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
         "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
         "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
         "profile": profile, "episodes": episodes, "seed": seed, "deployment": "progressive",
+        "start_delay_s": progressive.start_delay_s,
         **rows,
         "residual_share": _difference(rows["policy"], rows["theta_alone"]),
         "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
@@ -117,8 +119,9 @@ def _source(path: Path):
     return f"{path.stem} theta' (bb, {gait})", TrainConfig(agent="none", gait=gait), as_theta(theta, gait), None
 
 
-def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABLE_SEED) -> list[dict]:
-    """One row per (source, profile): direct and progressive return, distance, falls (and stops).
+def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABLE_SEED,
+                     progressive: ProgressiveConfig = ProgressiveConfig()) -> list[dict]:
+    """One row per (source, profile): direct and ``progressive`` return, distance, falls (and stops).
 
     ``sources``: run folders and theta' JSON files (``assets/theta/*.json``); ``profiles`` None:
     the fixed evaluation profiles of ``arrl/robots/profiles.toml``.
@@ -138,10 +141,11 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
             direct = run_episodes(env, policy, episodes, seed)
             spec = deploy_spec(config, env, source)
             env.close()
-            progressive = deployed_episodes(spec, policy, profile, episodes, seed)
+            ramped = deployed_episodes(spec, policy, profile, episodes, seed, progressive)
             rows.append({"source": label, "profile": profile, "episodes": episodes,
+                         "start_delay_s": progressive.start_delay_s,
                          **{f"direct_{k}": direct[k] for k in ("mean_return", "mean_distance", "falls")},
-                         **{f"progressive_{k}": progressive[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}})
+                         **{f"progressive_{k}": ramped[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}})
     return rows
 
 

@@ -38,16 +38,19 @@ def _difference(a: dict, b: dict) -> dict:
 
 
 def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5, seed: int = DEFAULT_SEED,
-                 progressive: bool = False) -> dict:
+                 progressive=None) -> dict:
     """The four rows above on ``episodes`` episodes of ``profile`` (None: the run's evaluation profile).
 
-    ``progressive``: every row deployed by the runtime's progressive strategy (paper eqs. 8-9,
+    ``progressive``: a :class:`~arrl.modes.progressive.ProgressiveConfig` (True: its defaults) deploys
+    every row by the runtime's progressive strategy (paper eqs. 8-9,
     :func:`arrl.experiments.deployment.evaluate_progressive`), without the exploring row.
     """
-    if progressive:
+    if progressive is not None and progressive is not False:
         from arrl.experiments.deployment import evaluate_progressive
+        from arrl.modes.progressive import ProgressiveConfig
 
-        return evaluate_progressive(run, profile, episodes, seed)
+        config = ProgressiveConfig() if progressive is True else progressive
+        return evaluate_progressive(run, profile, episodes, seed, config)
     from arrl.experiments.policy import initial_theta, load_best, load_run_config
 
     profile = load_run_config(run).eval_profile if profile is None else profile
