@@ -45,7 +45,7 @@ def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5,
     every row by the runtime's progressive strategy (paper eqs. 8-9,
     :func:`arrl.experiments.deployment.evaluate_progressive`), without the exploring row.
     """
-    if progressive is not None and progressive is not False:
+    if progressive:
         from arrl.experiments.deployment import evaluate_progressive
         from arrl.modes.progressive import ProgressiveConfig
 
