@@ -124,10 +124,12 @@ def emit(result: dict, as_json: bool, title: str = "") -> None:
 def add_start_delay(parser) -> None:
     """``--start-delay S`` of the commands that deploy progressively (:class:`ProgressiveConfig`'s ``start_delay_s``)."""
     from arrl import limits
+    from arrl.modes.progressive import ProgressiveConfig
 
     parser.add_argument("--start-delay", type=bounded(limits.START_DELAY), metavar="S",
-                        help=with_limit("with --progressive: s of PD balance alone before A ramps (default 0.4, "
-                                        "the original robot's 200 ticks; docs/deployment.md)", limits.START_DELAY))
+                        help=with_limit(f"with --progressive: s of PD balance alone before A ramps (default "
+                                        f"{ProgressiveConfig.start_delay_s:g}, the original robot's 200 ticks; "
+                                        "docs/deployment.md)", limits.START_DELAY))
 
 
 def progressive_config(args):

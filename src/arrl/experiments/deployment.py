@@ -49,8 +49,8 @@ def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
     summary["stops"] = int(sum(r["ended"] == "stopped" for r in results))
     summary["ended"] = [r["ended"] for r in results]
     summary["full_weight_steps"] = [r["full_weight_step"] for r in results]
-    summary["falls_after_ramps"] = int(sum(r["fell"] and r["full_weight_step"] is not None
-                                           and r["steps"] > r["full_weight_step"] for r in results))
+    # a full-weight step is set before that step's fall check: any fall after it came at full weight
+    summary["falls_after_ramps"] = int(sum(r["fell"] and r["full_weight_step"] is not None for r in results))
     return summary
 
 
