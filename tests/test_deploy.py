@@ -3,6 +3,7 @@
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -255,8 +256,24 @@ def test_falls_after_the_ramps_are_told_apart(exported):
     assert all(f is not None and f < n for f, n in zip(full, pushed["steps"])), (full, pushed["steps"])
     row = {"source": "s", "profile": "nominal", "episodes": 2, "direct_mean_return": 0.0, "direct_mean_distance": 0.0,
            "direct_falls": 0, **{f"progressive_{k}": pushed[k] for k in
-                                 ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}}
-    assert "| 2/2 (2) | 0/2 |" in table_markdown([row])
+                                 ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")},
+           "fell_only_direct": 0, "fell_only_progressive": 2, "p_progressive_worse": 0.25}
+    assert "| 2/2 (2) | 0/2 | 0 / 2 (0.25) |" in table_markdown([row])
+
+
+def test_paired_falls_count_the_discordant_episodes_and_test_them_one_sided():
+    """Same seeds, same robots: the falls are pairs. 2 progressive-only falls against none have
+    p = 1/4 under 'equally safe'; one each way, 3/4; none discordant, 1."""
+    from arrl.experiments.deployment import paired_falls
+
+    never, twice = [False] * 10, [True, True] + [False] * 8
+    assert paired_falls(never, twice) == {"only_direct": 0, "only_progressive": 2, "p_progressive_worse": 0.25}
+    assert paired_falls([True, False], [False, True])["p_progressive_worse"] == pytest.approx(0.75)
+    assert paired_falls(twice, twice) == {"only_direct": 0, "only_progressive": 0, "p_progressive_worse": 1.0}
+    worse = paired_falls([False] * 20, [True] * 6 + [False] * 14)["p_progressive_worse"]
+    assert worse == pytest.approx(0.5 ** 6) and paired_falls(twice, never)["p_progressive_worse"] == 1.0
+    with pytest.raises(ValueError, match="as many"):
+        paired_falls([True], [True, False])
 
 
 def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsys):
@@ -278,3 +295,19 @@ def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsy
     assert main(["deploy", str(export), "--robot", "sim", "--progressive", "--start-delay", "0.2", "--seconds", "1",
                  "--json"]) == 0
     capsys.readouterr()
+
+
+def test_deployment_table_pairs_each_episode_direct_and_progressive(exported, capsys):
+    """``arrl deployment-table`` on a run and a theta' file: one row per source and profile, whose
+    paired counts add up to the two fall counts; a missing source is one line, exit 2."""
+    run, _ = exported
+    theta = Path(__file__).resolve().parents[1] / "assets" / "theta" / "sine.json"
+    assert main(["deployment-table", str(run), str(theta), "--profile", "low_friction", "--episodes", "2",
+                 "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["profile"] for r in rows] == ["low_friction"] * 2 and rows[1]["source"].startswith("sine theta'")
+    for r in rows:
+        assert r["direct_falls"] - r["progressive_falls"] == r["fell_only_direct"] - r["fell_only_progressive"]
+        assert 0 <= r["fell_only_progressive"] <= r["progressive_falls"] <= 2 and 0 < r["p_progressive_worse"] <= 1
+    assert main(["deployment-table", str(run / "nowhere")]) == 2
+    assert "does not exist" in capsys.readouterr().err

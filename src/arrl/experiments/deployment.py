@@ -9,7 +9,9 @@
   :func:`arrl.experiments.evaluate.evaluate_run` under progressive deployment;
 - :func:`deployment_table`: for runs and theta' files, direct (the policy and pi_theta' as trained:
   :func:`~arrl.envs.episodes.run_episodes`) beside progressive deployment on each profile
-  (``arrl deployment-table``, the README's table).
+  (``arrl deployment-table``, the README's table), with :func:`paired_falls`: the episodes that
+  fell under one deployment only, and how likely as many progressive-only falls are if both were
+  equally safe (one-sided exact McNemar test).
 
 Direct rows run the training env itself; progressive rows run the deployment runtime with the
 same policy callable on the same seeds, hence the same robots (the runtime is bit-identical to the
@@ -119,9 +121,31 @@ def _source(path: Path):
     return f"{path.stem} theta' (bb, {gait})", TrainConfig(agent="none", gait=gait), as_theta(theta, gait), None
 
 
+def paired_falls(direct_fell, progressive_fell) -> dict:
+    """Falls of the same episodes (same seeds, same robots) under both deployments, as pairs.
+
+    ``only_direct`` / ``only_progressive``: episodes that fell under that deployment alone.
+    ``p_progressive_worse``: one-sided exact McNemar test, the chance of at least
+    ``only_progressive`` of the discordant episodes falling progressively if a discordant
+    episode were as likely to fall either way (1 with no discordant episode). Ten episodes
+    leave it coarse: 2 progressive-only falls against none give 0.25.
+    """
+    from scipy.stats import binomtest
+
+    direct, ramped = np.asarray(direct_fell, bool), np.asarray(progressive_fell, bool)
+    if direct.shape != ramped.shape:
+        raise ValueError(f"paired episodes need as many of each, got {direct.size} and {ramped.size}")
+    only_direct, only_progressive = int(np.sum(direct & ~ramped)), int(np.sum(ramped & ~direct))
+    discordant = only_direct + only_progressive
+    p = binomtest(only_progressive, discordant, 0.5, alternative="greater").pvalue if discordant else 1.0
+    return {"only_direct": only_direct, "only_progressive": only_progressive, "p_progressive_worse": float(p)}
+
+
 def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABLE_SEED,
                      progressive: ProgressiveConfig = ProgressiveConfig()) -> list[dict]:
-    """One row per (source, profile): direct and ``progressive`` return, distance, falls (and stops).
+    """One row per (source, profile): direct and ``progressive`` return, distance, falls (and stops),
+    and the falls as pairs (:func:`paired_falls`: ``fell_only_direct``, ``fell_only_progressive``,
+    ``p_progressive_worse``).
 
     ``sources``: run folders and theta' JSON files (``assets/theta/*.json``); ``profiles`` None:
     the fixed evaluation profiles of ``arrl/robots/profiles.toml``.
@@ -142,21 +166,26 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
             spec = deploy_spec(config, env, source)
             env.close()
             ramped = deployed_episodes(spec, policy, profile, episodes, seed, progressive)
+            pairs = paired_falls(direct["fell"], ramped["fell"])
             rows.append({"source": label, "profile": profile, "episodes": episodes,
                          "start_delay_s": progressive.start_delay_s,
                          **{f"direct_{k}": direct[k] for k in ("mean_return", "mean_distance", "falls")},
-                         **{f"progressive_{k}": ramped[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")}})
+                         **{f"progressive_{k}": ramped[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")},
+                         "fell_only_direct": pairs["only_direct"], "fell_only_progressive": pairs["only_progressive"],
+                         "p_progressive_worse": pairs["p_progressive_worse"]})
     return rows
 
 
 def table_markdown(rows: list[dict]) -> str:
     """The table as Markdown (README section "From simulation to a robot")."""
     lines = ["| policy | profile | direct return | direct distance (m) | direct falls | progressive return | "
-             "progressive distance (m) | progressive falls (after the ramps) | progressive stops |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "progressive distance (m) | progressive falls (after the ramps) | progressive stops | "
+             "fell only direct / only progressive (p) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         n = r["episodes"]
         lines.append(f"| {r['source']} | {r['profile']} | {r['direct_mean_return']:.1f} | {r['direct_mean_distance']:.2f} | "
                      f"{r['direct_falls']}/{n} | {r['progressive_mean_return']:.1f} | {r['progressive_mean_distance']:.2f} | "
-                     f"{r['progressive_falls']}/{n} ({r['progressive_falls_after_ramps']}) | {r['progressive_stops']}/{n} |")
+                     f"{r['progressive_falls']}/{n} ({r['progressive_falls_after_ramps']}) | {r['progressive_stops']}/{n} | "
+                     f"{r['fell_only_direct']} / {r['fell_only_progressive']} ({r['p_progressive_worse']:.2g}) |")
     return "\n".join(lines)
