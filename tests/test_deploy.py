@@ -311,3 +311,22 @@ def test_deployment_table_pairs_each_episode_direct_and_progressive(exported, ca
         assert 0 <= r["fell_only_progressive"] <= r["progressive_falls"] <= 2 and 0 < r["p_progressive_worse"] <= 1
     assert main(["deployment-table", str(run / "nowhere")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_progressive_starts_in_training_take_the_deployments_start_delay():
+    """``progressive_start_delay_s`` trains on the PD balance that ``--start-delay`` deploys: A stays
+    0 for exactly that long; outside [0, 20] s it is refused."""
+    from arrl.envs.bipedal import BipedalWalkEnv
+
+    env = BipedalWalkEnv(gait="rose", progressive_starts=1.0, progressive_start_delay_s=1.0, max_steps=60)
+    _, info = env.reset(seed=0)
+    assert info["progressive"]
+    amplitude = []
+    for _ in range(52):
+        env.step(np.zeros(8, np.float32))
+        amplitude.append(env.walker.weights.amplitude)
+    assert max(amplitude[:50]) == 0.0 and amplitude[50] > 0.0
+    env.close()
+    for bad in (-0.1, 21.0, float("nan")):
+        with pytest.raises(ValueError, match="progressive_start_delay_s"):
+            BipedalWalkEnv(gait="rose", progressive_starts=1.0, progressive_start_delay_s=bad)

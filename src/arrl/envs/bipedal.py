@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 import gymnasium as gym
 import numpy as np
 
+from arrl import limits
 from arrl.controllers.base_controller import (
     STATE_JOINT_INDEX,
     STATE_JOINTS,
@@ -87,6 +88,9 @@ class BipedalWalkConfig:
     # eqs. 8-9, ProgressiveConfig's defaults) instead of at full weight: the residual also learns to
     # take over from the states a progressive deployment reaches (the trainer's RL envs only)
     progressive_starts: float = 0.0
+    # s of PD balance before A ramps in those starts (ProgressiveConfig.start_delay_s; the deployment's
+    # --start-delay): train with the delay the policy will be deployed with
+    progressive_start_delay_s: float = ProgressiveConfig.start_delay_s
     controller: BaseControllerConfig = BaseControllerConfig()  # stance and front-leg options of pi_theta'
     params: RobotParams = MINI_CHEETAH  # the robot (a perturbed copy gives a perturbed robot)
     model_options: ModelOptions = ModelOptions()  # timestep, integrator, position-mode PD gains
@@ -105,6 +109,7 @@ class BipedalWalkConfig:
             raise ValueError(f"residual_scale must be >= 0, got {self.residual_scale}")
         if not 0.0 <= self.progressive_starts <= 1.0:
             raise ValueError(f"progressive_starts must be in [0, 1], got {self.progressive_starts}")
+        limits.START_DELAY.check("progressive_start_delay_s", self.progressive_start_delay_s)
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
         lo, hi = self.settle_ticks
@@ -192,7 +197,8 @@ class BipedalWalkEnv(gym.Env):
         high = observation_high(config)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self.walker = walk_controller(config, self._theta)  # direct deployment: every weight 1
-        self._progressive = ProgressiveConfig() if config.progressive_starts > 0 else None
+        self._progressive = (ProgressiveConfig(start_delay_s=config.progressive_start_delay_s)
+                             if config.progressive_starts > 0 else None)
         self._state = None  # what the sensors report (controller and policy)
         self._true_pitch_ref = 0.0
         self._x_start = 0.0
