@@ -3,7 +3,6 @@
 
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -300,8 +299,9 @@ def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsy
 def test_deployment_table_pairs_each_episode_direct_and_progressive(exported, capsys):
     """``arrl deployment-table`` on a run and a theta' file: one row per source and profile, whose
     paired counts add up to the two fall counts; a missing source is one line, exit 2."""
+    from arrl.experiments.demo import DEFAULT_PARAMS as theta  # the shipped Sine theta'
+
     run, _ = exported
-    theta = Path(__file__).resolve().parents[1] / "assets" / "theta" / "sine.json"
     assert main(["deployment-table", str(run), str(theta), "--profile", "low_friction", "--episodes", "2",
                  "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["rows"]

@@ -85,7 +85,7 @@ class BipedalWalkConfig:
     reset_mode: str = "stance"  # "stance": spawn in the bipedal stance; "transition": stand up from four legs
     settle_ticks: tuple[int, int] = (1, 10)  # random settle after the spawn, ticks (inclusive bounds)
     # share of episodes, drawn at each reset, that start under progressive deployment's ramps (paper
-    # eqs. 8-9, ProgressiveConfig's defaults) instead of at full weight: the residual also learns to
+    # eqs. 8-9, ProgressiveConfig's, with the start delay below) instead of at full weight: the residual also learns to
     # take over from the states a progressive deployment reaches (the trainer's RL envs only)
     progressive_starts: float = 0.0
     # s of PD balance before A ramps in those starts (ProgressiveConfig.start_delay_s; the deployment's
