@@ -121,6 +121,26 @@ def test_schedule_holds_both_ramps_while_the_gate_fails():
     assert rate.weights.as_tuple() == (0.0, 0.0, 1.0)
 
 
+def test_back_off_lowers_a_while_the_gate_fails_and_ramps_it_back():
+    """``back_off_rate``: a gate that fails at full weight lowers A by the rate per tick (never below 0),
+    leaves the residual's weight alone, and A ramps back at the robot's rates once the gate holds."""
+    schedule = DeploymentSchedule(ProgressiveConfig(back_off_rate=0.002), step_s=0.02)
+    for _ in range(80):
+        schedule.update(0.0, 0.0)
+    assert schedule.weights.as_tuple() == (1.0, 1.0, 1.0) and schedule.full_weight_step is not None
+    lowered = [schedule.update(10.0, 0.0).amplitude for _ in range(15)]
+    # one |e_pitch| of 10 among 81 samples leaves the mean below 0.15; from the second on, 0.002 per tick, 10 ticks a step
+    assert lowered[0] == 1.0 and np.diff(lowered) == pytest.approx(-0.02)
+    for _ in range(60):
+        schedule.update(10.0, 0.0)
+    assert schedule.weights.amplitude == 0.0 and schedule.weights.residual == 1.0
+    for _ in range(200):  # the errors leave the window: A ramps back in
+        schedule.update(0.0, 0.0)
+    assert schedule.gate_open and schedule.weights.as_tuple() == (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="back_off_rate"):
+        ProgressiveConfig(back_off_rate=-0.001)
+
+
 def test_graceful_stop_fades_everything_to_the_stance(exported):
     spec = load_export(exported[1]).spec
     controller = DeployController(spec, lambda obs: np.full(8, 0.05, np.float32), None, NO_TIME_LIMIT)
@@ -294,6 +314,11 @@ def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsy
     assert main(["deploy", str(export), "--robot", "sim", "--progressive", "--start-delay", "0.2", "--seconds", "1",
                  "--json"]) == 0
     capsys.readouterr()
+    assert main(["evaluate", "--run", str(run), "--episodes", "1", "--back-off", "0.002"]) == 2
+    assert "add --progressive" in capsys.readouterr().err
+    for bad in ("-0.001", "0.02", "nan"):
+        assert main(["deploy", str(export), "--progressive", "--back-off", bad]) == 2
+        assert "--back-off" in capsys.readouterr().err
 
 
 def test_deployment_table_pairs_each_episode_direct_and_progressive(exported, capsys):

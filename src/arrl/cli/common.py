@@ -121,8 +121,9 @@ def emit(result: dict, as_json: bool, title: str = "") -> None:
     Console().print(table)
 
 
-def add_start_delay(parser) -> None:
-    """``--start-delay S`` of the commands that deploy progressively (:class:`ProgressiveConfig`'s ``start_delay_s``)."""
+def add_progressive_options(parser) -> None:
+    """``--start-delay S`` and ``--back-off R`` of the commands that deploy progressively
+    (:class:`ProgressiveConfig`'s ``start_delay_s`` and ``back_off_rate``)."""
     from arrl import limits
     from arrl.modes.progressive import ProgressiveConfig
 
@@ -130,14 +131,20 @@ def add_start_delay(parser) -> None:
                         help=with_limit(f"with --progressive: s of PD balance alone before A ramps (default "
                                         f"{ProgressiveConfig.start_delay_s:g}, the original robot's 200 ticks; "
                                         "docs/deployment.md)", limits.START_DELAY))
+    parser.add_argument("--back-off", type=bounded(limits.BACK_OFF), metavar="R",
+                        help=with_limit("with --progressive: A / A_set lowered per 2 ms tick while the pitch gate "
+                                        "fails, ramped back when it holds (default 0: the paper's hold, eqs. 8-9; "
+                                        "docs/deployment.md)", limits.BACK_OFF))
 
 
 def progressive_config(args):
-    """The progressive deployment of ``--progressive`` / ``--start-delay`` (None: direct deployment)."""
+    """The progressive deployment of ``--progressive`` / ``--start-delay`` / ``--back-off`` (None: direct deployment)."""
     from arrl.modes.progressive import ProgressiveConfig
 
+    given = {field: value for field, value in (("start_delay_s", args.start_delay), ("back_off_rate", args.back_off))
+             if value is not None}
     if not getattr(args, "progressive", True):
-        if args.start_delay is not None:
-            raise CliError("--start-delay applies to progressive deployment only; add --progressive")
+        if given:
+            raise CliError("--start-delay and --back-off apply to progressive deployment only; add --progressive")
         return None
-    return ProgressiveConfig() if args.start_delay is None else ProgressiveConfig(start_delay_s=args.start_delay)
+    return ProgressiveConfig(**given)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from arrl.cli.common import CliError, add_start_delay, emit, positive_float, positive_int, progressive_config
+from arrl.cli.common import CliError, add_progressive_options, emit, positive_float, positive_int, progressive_config
 
 
 def register(subparsers) -> None:
@@ -31,7 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("--profile", help="sim: reality-gap profile (default: the one the policy was trained on)")
     p.add_argument("--progressive", action="store_true", help="progressive deployment: ramp A, then the residual "
                                                               "(paper eqs. 8-9)")
-    add_start_delay(p)
+    add_progressive_options(p)
     p.add_argument("--seconds", type=positive_float,
                    help="time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)")
     p.add_argument("--seed", type=int, default=0, help="sim: seed of the episode")
@@ -48,7 +48,7 @@ def register(subparsers) -> None:
                    help="profile (repeatable; default: the fixed evaluation profiles)")
     p.add_argument("--episodes", type=positive_int, default=5)
     p.add_argument("--seed", type=int, default=12345, help="seed of the first episode")
-    add_start_delay(p)
+    add_progressive_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deployment_table)
 

@@ -12,7 +12,7 @@ from arrl.experiments.evaluate import DEFAULT_SEED
 from arrl.learning.agents import AGENTS
 from arrl.learning.config import DEFAULT_PRESET, PRESETS, applicable, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
-from arrl.cli.common import CliError, add_start_delay, bounded, emit, progressive_config, with_limit
+from arrl.cli.common import CliError, add_progressive_options, bounded, emit, progressive_config, with_limit
 
 
 def register(subparsers) -> None:
@@ -57,7 +57,7 @@ def register(subparsers) -> None:
                    help=with_limit("seed of the first fresh episode", limits.SEED))
     p.add_argument("--progressive", action="store_true",
                    help="deploy progressively (paper eqs. 8-9): ramp A, then the residual, with the graceful stop")
-    add_start_delay(p)
+    add_progressive_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 

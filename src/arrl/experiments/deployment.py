@@ -92,7 +92,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
         "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
         "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
         "profile": profile, "episodes": episodes, "seed": seed, "deployment": "progressive",
-        "start_delay_s": progressive.start_delay_s,
+        "start_delay_s": progressive.start_delay_s, "back_off_rate": progressive.back_off_rate,
         **rows,
         "residual_share": _difference(rows["policy"], rows["theta_alone"]),
         "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
@@ -168,7 +168,7 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
             ramped = deployed_episodes(spec, policy, profile, episodes, seed, progressive)
             pairs = paired_falls(direct["fell"], ramped["fell"])
             rows.append({"source": label, "profile": profile, "episodes": episodes,
-                         "start_delay_s": progressive.start_delay_s,
+                         "start_delay_s": progressive.start_delay_s, "back_off_rate": progressive.back_off_rate,
                          **{f"direct_{k}": direct[k] for k in ("mean_return", "mean_distance", "falls")},
                          **{f"progressive_{k}": ramped[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")},
                          "fell_only_direct": pairs["only_direct"], "fell_only_progressive": pairs["only_progressive"],

@@ -11,7 +11,10 @@ the PD balancing; after ``start_delay_s`` it ramps A at the robot's per-tick rat
 passes ``residual_after`` of A_set it ramps the residual weight to 1. Both ramps advance only
 while the gate holds: the running means over ``gate_window_s`` of |e_pitch| and |d e_pitch / dt|
 below their thresholds (0.15 rad and 0.35 rad/s, paper section IV-D); while it fails both hold
-(eq. 9's k_2 t', the last value). The ramp rates are the original robot's, per 2 ms tick:
+(eq. 9's k_2 t', the last value). With ``back_off_rate`` > 0 (ours, not the paper's) a failing gate
+lowers A instead, at any time after the start delay, full weight included, and A ramps back up once
+the gate holds again: the paper asks that the errors "should always be below a threshold", and a
+gate that closes at full weight foretells most falls (docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
 +0.001, above 20 % of A_set +0.004, above 40 % +0.008; the residual +0.01. We read them as
 fractions of the target (A in the gait's own units differs by gait: metres, radians).
 
@@ -48,6 +51,8 @@ class ProgressiveConfig:
     amplitude_rates: tuple[tuple[float, float], ...] = ((0.0, 0.001), (0.2, 0.004), (0.4, 0.008))
     residual_after: float = 0.8  # A / A_set past which the residual ramps
     residual_rate: float = 0.01  # residual weight per 2 ms tick
+    # A / A_set lowered per 2 ms tick while the gate fails (0: eqs. 8-9's hold; the residual's weight holds either way)
+    back_off_rate: float = 0.0
     tick_s: float = 0.002  # s, the tick the rates are given per
     # True: the step length dx ramps with A (the path blends out of the stance: at A = 0 the feet
     # would drag dx along the floor); False: A alone, as eq. 8 writes it
@@ -57,8 +62,8 @@ class ProgressiveConfig:
         for name in ("gate_window_s", "pitch_error_threshold", "pitch_rate_threshold", "residual_rate", "tick_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.start_delay_s < 0 or not 0 <= self.residual_after <= 1:
-            raise ValueError("start_delay_s must be >= 0 and residual_after in [0, 1]")
+        if self.start_delay_s < 0 or not 0 <= self.residual_after <= 1 or not self.back_off_rate >= 0:
+            raise ValueError("start_delay_s and back_off_rate must be >= 0 and residual_after in [0, 1]")
         starts = [s for s, _ in self.amplitude_rates]
         if not self.amplitude_rates or starts[0] != 0 or starts != sorted(starts) or any(r <= 0 for _, r in self.amplitude_rates):
             raise ValueError("amplitude_rates must start at 0, rise, and have positive rates")
@@ -148,10 +153,11 @@ class DeploymentSchedule:
                           and np.mean(self._rates) < c.pitch_rate_threshold)
         if self.steps * self.step_s < c.start_delay_s - 1e-9:
             return
+        w = self.weights
         if not self.gate_open:  # eq. 8-9: A and the residual's weight hold their last values
             self.gate_closed_steps += 1
+            w.amplitude = max(0.0, w.amplitude - c.back_off_rate * ticks)
             return
-        w = self.weights
         if w.amplitude < 1.0:
             rate = [r for start, r in c.amplitude_rates if w.amplitude >= start - 1e-12][-1]
             w.amplitude = min(1.0, w.amplitude + rate * ticks)
