@@ -12,10 +12,12 @@ from arrl.deploy import DeployController, DeploymentSchedule, ProgressiveConfig,
 from arrl.deploy.loop import run_episode
 from arrl.robot.interface import RobotReading
 from arrl.deploy.sim import SimulatedRobot
+from arrl.modes.progressive import ORIGINAL_START_DELAY_S
 
 from test_export import exported  # noqa: F401  (the session's tiny run and its export)
 
 NO_TIME_LIMIT = SafetyConfig(time_limit_s=None)
+ORIGINAL = ProgressiveConfig(start_delay_s=ORIGINAL_START_DELAY_S)  # the original robot's 200 ticks: short tests
 
 
 def _env_episode(run, profile, seed, steps=1000):
@@ -68,7 +70,7 @@ def test_a_progressive_start_in_training_is_the_runtimes_progressive_deployment(
 
     spec = load_export(exported[1]).spec
     policy = lambda obs: (0.3 * np.sin(obs[6:14])).astype(np.float32)  # a state-dependent residual  # noqa: E731
-    runtime, infos, _ = _runtime_episode(spec, policy, "nominal", seed=4, steps=120, progressive=ProgressiveConfig())
+    runtime, infos, _ = _runtime_episode(spec, policy, "nominal", seed=4, steps=120, progressive=ORIGINAL)
     env = BipedalWalkEnv(replace(SimulatedRobot(spec, "nominal", max_steps=120).env.config, progressive_starts=1.0))
     env.set_theta(spec.theta)
     obs, info = env.reset(seed=4)
@@ -86,7 +88,8 @@ def test_a_progressive_start_in_training_is_the_runtimes_progressive_deployment(
 
 
 def test_schedule_ramps_a_then_the_residual_at_the_robots_rates():
-    config = ProgressiveConfig()
+    assert ProgressiveConfig().start_delay_s == 2.0  # the default: the gate's window fills first
+    config = ORIGINAL
     schedule = DeploymentSchedule(config, step_s=0.02)
     weights = [schedule.update(0.0, 0.0).as_tuple() for _ in range(80)]
     amplitude = np.array([w[0] for w in weights])
@@ -105,7 +108,7 @@ def test_schedule_ramps_a_then_the_residual_at_the_robots_rates():
 
 
 def test_schedule_holds_both_ramps_while_the_gate_fails():
-    schedule = DeploymentSchedule(ProgressiveConfig(), step_s=0.02)
+    schedule = DeploymentSchedule(ORIGINAL, step_s=0.02)
     for _ in range(40):
         schedule.update(0.0, 0.0)
     held = schedule.weights.as_tuple()
@@ -115,7 +118,7 @@ def test_schedule_holds_both_ramps_while_the_gate_fails():
     for _ in range(150):  # the large errors leave the 100-step window: the ramps go on
         schedule.update(0.0, 0.0)
     assert schedule.gate_open and schedule.weights.residual == 1.0
-    rate = DeploymentSchedule(ProgressiveConfig(), step_s=0.02)
+    rate = DeploymentSchedule(ORIGINAL, step_s=0.02)
     for _ in range(60):
         rate.update(0.0, 1.0)  # |d e_pitch/dt| 1 rad/s > 0.35: nothing ramps
     assert rate.weights.as_tuple() == (0.0, 0.0, 1.0)
@@ -124,7 +127,7 @@ def test_schedule_holds_both_ramps_while_the_gate_fails():
 def test_back_off_lowers_a_while_the_gate_fails_and_ramps_it_back():
     """``back_off_rate``: a gate that fails at full weight lowers A by the rate per tick (never below 0),
     leaves the residual's weight alone, and A ramps back at the robot's rates once the gate holds."""
-    schedule = DeploymentSchedule(ProgressiveConfig(back_off_rate=0.002), step_s=0.02)
+    schedule = DeploymentSchedule(replace(ORIGINAL, back_off_rate=0.002), step_s=0.02)
     for _ in range(80):
         schedule.update(0.0, 0.0)
     assert schedule.weights.as_tuple() == (1.0, 1.0, 1.0) and schedule.full_weight_step is not None
@@ -238,9 +241,11 @@ def test_evaluate_progressive_on_a_profile(exported):
     report = evaluate_run(exported[0], "low_friction", 1, 7, progressive=True)
     assert report["deployment"] == "progressive" and "policy_exploring" not in report
     assert report["policy"]["mean_steps"] == 60 and "stops" in report["policy"]  # the run's 60-step episodes
-    # 60 steps: the ramps (20 steps of PD alone, then about 40 more) end inside, or just not
+    # 60 steps end inside the default 2 s of PD balance: no full weight; with the original's 20 steps they may
     policy = report["policy"]
-    assert len(policy["full_weight_steps"]) == 1 and 0 <= policy["falls_after_ramps"] <= policy["falls"]
+    assert policy["full_weight_steps"] == [None] and policy["falls_after_ramps"] == 0
+    short = evaluate_run(exported[0], "low_friction", 1, 7, progressive=ORIGINAL)["policy"]
+    assert len(short["full_weight_steps"]) == 1 and 0 <= short["falls_after_ramps"] <= short["falls"]
 
 
 def test_ramping_the_step_length_with_a_starts_from_the_stance(exported):

@@ -125,12 +125,12 @@ def add_progressive_options(parser) -> None:
     """``--start-delay S`` and ``--back-off R`` of the commands that deploy progressively
     (:class:`ProgressiveConfig`'s ``start_delay_s`` and ``back_off_rate``)."""
     from arrl import limits
-    from arrl.modes.progressive import ProgressiveConfig
+    from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
 
     parser.add_argument("--start-delay", type=bounded(limits.START_DELAY), metavar="S",
                         help=with_limit(f"with --progressive: s of PD balance alone before A ramps (default "
-                                        f"{ProgressiveConfig.start_delay_s:g}, the original robot's 200 ticks; "
-                                        "docs/deployment.md)", limits.START_DELAY))
+                                        f"{ProgressiveConfig.start_delay_s:g}, the gate's window; the original robot's "
+                                        f"200 ticks are {ORIGINAL_START_DELAY_S:g}; docs/deployment.md)", limits.START_DELAY))
     parser.add_argument("--back-off", type=bounded(limits.BACK_OFF), metavar="R",
                         help=with_limit("with --progressive: A / A_set lowered per 2 ms tick while the pitch gate "
                                         "fails, ramped back when it holds (default 0: the paper's hold, eqs. 8-9; "

@@ -43,7 +43,7 @@ from arrl.controllers.base_controller import (
 )
 from arrl.controllers.gaits import check_gait
 from arrl.envs import EPISODE_STEPS
-from arrl.modes.progressive import ProgressiveConfig
+from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
 from arrl.modes.walk import RESIDUAL_FORMS, ResidualConfig, WalkController
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
@@ -88,9 +88,10 @@ class BipedalWalkConfig:
     # eqs. 8-9, ProgressiveConfig's, with the start delay below) instead of at full weight: the residual also learns to
     # take over from the states a progressive deployment reaches (the trainer's RL envs only)
     progressive_starts: float = 0.0
-    # s of PD balance before A ramps in those starts (ProgressiveConfig.start_delay_s; the deployment's
-    # --start-delay): train with the delay the policy will be deployed with
-    progressive_start_delay_s: float = ProgressiveConfig.start_delay_s
+    # s of PD balance before A ramps in those starts (as the deployment's --start-delay). The quick
+    # preset trains with the original's 0.4 s and deploys best with 2 s: training with 2 s measured
+    # worse on randomised:0.1 and nominal (README, "From simulation to a robot")
+    progressive_start_delay_s: float = ORIGINAL_START_DELAY_S
     controller: BaseControllerConfig = BaseControllerConfig()  # stance and front-leg options of pi_theta'
     params: RobotParams = MINI_CHEETAH  # the robot (a perturbed copy gives a perturbed robot)
     model_options: ModelOptions = ModelOptions()  # timestep, integrator, position-mode PD gains

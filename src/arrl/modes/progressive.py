@@ -7,7 +7,7 @@ A :class:`DeploymentSchedule` gives, once per control step, three weights in [0,
 - ``pd``: the weight of the front legs' PD balance gains (Kpp, Kdp, Kpy, Kdy).
 
 Direct deployment keeps all three at 1. Progressive deployment starts with A = 0 and no residual,
-the PD balancing; after ``start_delay_s`` it ramps A at the robot's per-tick rates, and once A
+the PD balancing; after ``start_delay_s`` (2 s; the original robot's 0.4 s) it ramps A at the robot's per-tick rates, and once A
 passes ``residual_after`` of A_set it ramps the residual weight to 1. Both ramps advance only
 while the gate holds: the running means over ``gate_window_s`` of |e_pitch| and |d e_pitch / dt|
 below their thresholds (0.15 rad and 0.35 rad/s, paper section IV-D); while it fails both hold
@@ -39,11 +39,16 @@ import numpy as np
 from arrl.controllers.gaits import GaitGenerator, leg_joint_targets
 
 
+ORIGINAL_START_DELAY_S = 0.4  # s, the original robot's 200 ticks of PD balance before A ramps
+
+
 @dataclass(frozen=True)
 class ProgressiveConfig:
     """Ramps and gate of progressive deployment (paper eqs. 8-9; the original robot's rates)."""
 
-    start_delay_s: float = 0.4  # s on the PD balance alone before A ramps (the original's 200 ticks)
+    # s on the PD balance alone before A ramps: the gate's 2 s window full before the gate first opens
+    # (the original's 200 ticks, ORIGINAL_START_DELAY_S, fell more often on held-out episodes: docs/deployment.md)
+    start_delay_s: float = 2.0
     gate_window_s: float = 2.0  # s, length of the running means of the gate
     pitch_error_threshold: float = 0.15  # rad, running mean of |e_pitch| must stay below (paper section IV-D)
     pitch_rate_threshold: float = 0.35  # rad/s, running mean of |d e_pitch / dt| must stay below
