@@ -7,8 +7,9 @@ A :class:`DeploymentSchedule` gives, once per control step, three weights in [0,
 - ``pd``: the weight of the front legs' PD balance gains (Kpp, Kdp, Kpy, Kdy).
 
 Direct deployment keeps all three at 1. Progressive deployment starts with A = 0 and no residual,
-the PD balancing; after ``start_delay_s`` (2 s; the original robot's 0.4 s) it ramps A at the robot's per-tick rates, and once A
-passes ``residual_after`` of A_set it ramps the residual weight to 1. Both ramps advance only
+the PD balancing; after ``start_delay_s`` (2 s; the original robot's 0.4 s) it ramps A at the
+robot's per-tick rates, and once A passes ``residual_after`` of A_set it ramps the residual weight
+to 1. Both ramps advance only
 while the gate holds: the running means over ``gate_window_s`` of |e_pitch| and |d e_pitch / dt|
 below their thresholds (0.15 rad and 0.35 rad/s, paper section IV-D); while it fails both hold
 (eq. 9's k_2 t', the last value). With ``back_off_rate`` > 0 (ours, not the paper's) a failing gate
