@@ -129,12 +129,13 @@ def add_progressive_options(parser) -> None:
 
     parser.add_argument("--start-delay", type=bounded(limits.START_DELAY), metavar="S",
                         help=with_limit(f"with --progressive: s of PD balance alone before A ramps (default "
-                                        f"{ProgressiveConfig.start_delay_s:g}, the gate's window; the original robot's "
-                                        f"200 ticks are {ORIGINAL_START_DELAY_S:g}; docs/deployment.md)", limits.START_DELAY))
+                                        f"{ProgressiveConfig.start_delay_s:g}, the gate's window; the original "
+                                        f"robot's 200 ticks are {ORIGINAL_START_DELAY_S:g}; docs/deployment.md)",
+                                        limits.START_DELAY))
     parser.add_argument("--back-off", type=bounded(limits.BACK_OFF), metavar="R",
-                        help=with_limit("with --progressive: A / A_set lowered per 2 ms tick while the pitch gate "
-                                        "fails, ramped back when it holds (default 0: the paper's hold, eqs. 8-9; "
-                                        "docs/deployment.md)", limits.BACK_OFF))
+                        help=with_limit(f"with --progressive: A / A_set lowered per 2 ms tick while the pitch gate "
+                                        f"fails, ramped back when it holds (default {ProgressiveConfig.back_off_rate:g}: "
+                                        "the paper's hold, eqs. 8-9; docs/deployment.md)", limits.BACK_OFF))
 
 
 def progressive_config(args):

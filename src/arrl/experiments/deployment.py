@@ -56,6 +56,11 @@ def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
     return summary
 
 
+def _schedule_fields(progressive: ProgressiveConfig) -> dict:
+    """What a report records of the schedule it deployed with (the options a user may set)."""
+    return {"start_delay_s": progressive.start_delay_s, "back_off_rate": progressive.back_off_rate}
+
+
 def _spec_with_theta(spec, theta):
     from dataclasses import replace
 
@@ -92,7 +97,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
         "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
         "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
         "profile": profile, "episodes": episodes, "seed": seed, "deployment": "progressive",
-        "start_delay_s": progressive.start_delay_s, "back_off_rate": progressive.back_off_rate,
+        **_schedule_fields(progressive),
         **rows,
         "residual_share": _difference(rows["policy"], rows["theta_alone"]),
         "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
@@ -168,7 +173,7 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
             ramped = deployed_episodes(spec, policy, profile, episodes, seed, progressive)
             pairs = paired_falls(direct["fell"], ramped["fell"])
             rows.append({"source": label, "profile": profile, "episodes": episodes,
-                         "start_delay_s": progressive.start_delay_s, "back_off_rate": progressive.back_off_rate,
+                         **_schedule_fields(progressive),
                          **{f"direct_{k}": direct[k] for k in ("mean_return", "mean_distance", "falls")},
                          **{f"progressive_{k}": ramped[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")},
                          "fell_only_direct": pairs["only_direct"], "fell_only_progressive": pairs["only_progressive"],

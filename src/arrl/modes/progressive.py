@@ -9,13 +9,13 @@ A :class:`DeploymentSchedule` gives, once per control step, three weights in [0,
 Direct deployment keeps all three at 1. Progressive deployment starts with A = 0 and no residual,
 the PD balancing; after ``start_delay_s`` (2 s; the original robot's 0.4 s) it ramps A at the
 robot's per-tick rates, and once A passes ``residual_after`` of A_set it ramps the residual weight
-to 1. Both ramps advance only
-while the gate holds: the running means over ``gate_window_s`` of |e_pitch| and |d e_pitch / dt|
-below their thresholds (0.15 rad and 0.35 rad/s, paper section IV-D); while it fails both hold
-(eq. 9's k_2 t', the last value). With ``back_off_rate`` > 0 (ours, not the paper's) a failing gate
-lowers A instead, at any time after the start delay, full weight included, and A ramps back up once
-the gate holds again: the paper asks that the errors "should always be below a threshold", and a
-gate that closes at full weight foretells most falls (docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
+to 1. Both ramps advance only while the gate holds: the running means over ``gate_window_s`` of
+|e_pitch| and |d e_pitch / dt| below their thresholds (0.15 rad and 0.35 rad/s, paper section
+IV-D); while it fails both hold (eq. 9's k_2 t', the last value). With ``back_off_rate`` > 0 (ours,
+not the paper's) a failing gate lowers A instead, at any time after the start delay, full weight
+included, and A ramps back up once the gate holds again: the paper asks that the errors "should
+always be below a threshold", and a gate that closes at full weight foretells most falls
+(docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
 +0.001, above 20 % of A_set +0.004, above 40 % +0.008; the residual +0.01. We read them as
 fractions of the target (A in the gait's own units differs by gait: metres, radians).
 
@@ -37,6 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from arrl import limits
 from arrl.controllers.gaits import GaitGenerator, leg_joint_targets
 
 
@@ -68,8 +69,10 @@ class ProgressiveConfig:
         for name in ("gate_window_s", "pitch_error_threshold", "pitch_rate_threshold", "residual_rate", "tick_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.start_delay_s < 0 or not 0 <= self.residual_after <= 1 or not self.back_off_rate >= 0:
-            raise ValueError("start_delay_s and back_off_rate must be >= 0 and residual_after in [0, 1]")
+        limits.START_DELAY.check("start_delay_s", self.start_delay_s)  # the CLI's bounds, one table
+        limits.BACK_OFF.check("back_off_rate", self.back_off_rate)
+        if not 0 <= self.residual_after <= 1:
+            raise ValueError(f"residual_after must be in [0, 1], got {self.residual_after}")
         starts = [s for s, _ in self.amplitude_rates]
         if not self.amplitude_rates or starts[0] != 0 or starts != sorted(starts) or any(r <= 0 for _, r in self.amplitude_rates):
             raise ValueError("amplitude_rates must start at 0, rise, and have positive rates")
@@ -160,7 +163,7 @@ class DeploymentSchedule:
         if self.steps * self.step_s < c.start_delay_s - 1e-9:
             return
         w = self.weights
-        if not self.gate_open:  # eq. 8-9: A and the residual's weight hold their last values
+        if not self.gate_open:  # eqs. 8-9: A and the residual's weight hold; a back-off lowers A
             self.gate_closed_steps += 1
             w.amplitude = max(0.0, w.amplitude - c.back_off_rate * ticks)
             return
