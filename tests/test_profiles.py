@@ -79,6 +79,15 @@ def test_randomised_ranges_scale_with_R_and_friction_reaches_half():
     assert 0.5 <= min(gf) < 0.6 and max(gf) <= 1.1
 
 
+def test_the_floor_template_draws_the_randomised_floor_alone():
+    floor = get_profile("floor:0.1")
+    assert floor.ground_friction == get_profile("randomised:0.1").ground_friction
+    draws = [floor.draw(np.random.default_rng(s), N_BODIES) for s in range(40)]
+    assert all(0.5 <= d.ground_friction <= 1.1 for d in draws) and len({d.ground_friction for d in draws}) == 40
+    assert not any(d.has_sensor_error or d.latency_steps or d.kp_scale != 1.0 for d in draws)
+    assert all(np.all(d.mass_scale == 1.0) and d.contact_timeconst_scale == 1.0 for d in draws)
+
+
 def test_fixed_profiles_hold_their_values():
     rng = np.random.default_rng(3)
     low = get_profile("low_friction").draw(rng, N_BODIES)

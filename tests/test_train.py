@@ -259,11 +259,32 @@ def test_evaluate_compares_the_best_policy_with_the_start_and_the_warm_start(tmp
     assert main(["evaluate", "--run", str(tmp_path), "--episodes", "2", "--profile", "low_friction", "--json"]) == 0
     on_ice = json.loads(capsys.readouterr().out)
     assert on_ice["profile"] == "low_friction" and on_ice["theta_alone"]["returns"] != report["theta_alone"]["returns"]
+    assert on_ice["ground_friction"] == [0.55, 0.55] and report["ground_friction"] == [1.0, 1.0]
+    assert on_ice["falls_by_friction"] == {} == report["falls_by_friction"]  # one floor: nothing to break down
+    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "3", "--profile", "randomised:0.1", "--json"]) == 0
+    drawn = json.loads(capsys.readouterr().out)
+    assert len(set(drawn["ground_friction"])) == 3 and all(0.5 <= mu <= 1.1 for mu in drawn["ground_friction"])
+    for name in ("policy", "theta_alone"):
+        bands = drawn["falls_by_friction"][name]
+        assert sum(b["episodes"] for b in bands) == 3 and sum(b["falls"] for b in bands) == drawn[name]["falls"]
+    assert main(["evaluate", "--run", str(tmp_path), "--episodes", "3", "--profile", "randomised:0.1"]) == 0
+    assert "falls by ground friction" in capsys.readouterr().out
     assert main(["evaluate", "--run", str(tmp_path), "--profile", "mars"]) == 2
     assert "mars" in capsys.readouterr().err
     episodes = read(tmp_path / "episodes.csv")
     assert initial_theta(tmp_path)[1] == pytest.approx(float(episodes[0]["theta_omega"]))
     assert initial_theta(tmp_path, main_phase=True)[1] == pytest.approx(float(episodes[4]["theta_omega"]))
+
+
+def test_falls_by_friction_counts_each_band_and_leaves_empty_ones_out():
+    from arrl.experiments.evaluate import falls_by_friction
+
+    bands = falls_by_friction([True, False, True, True, False], [0.55, 0.59, 0.6, 0.45, 1.7])
+    assert bands == [{"low": 0.5, "high": 0.6, "episodes": 3, "falls": 2},  # 0.45: the first band
+                     {"low": 0.6, "high": 0.7, "episodes": 1, "falls": 1},
+                     {"low": 1.0, "high": None, "episodes": 1, "falls": 0}]
+    with pytest.raises(ValueError, match="2 episodes but 1"):
+        falls_by_friction([True, False], [0.5])
 
 
 def _train_cmd(out, config_file, *extra):

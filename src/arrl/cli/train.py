@@ -148,4 +148,14 @@ def cmd_evaluate(args) -> int:
                   f"distance {share['distance']:+.3f} m, falls {share['falls']:+d}")
     console.print(f"RL phase's gain (policy - its start): return {gain['return']:+.1f}, "
                   f"distance {gain['distance']:+.3f} m, falls {gain['falls']:+d}")
+    if report.get("falls_by_friction"):
+        bands = Table(title="falls by ground friction")
+        bands.add_column("")
+        first = next(iter(report["falls_by_friction"].values()))
+        for band in first:
+            bands.add_column(f"{band['low']:.1f}-{band['high']:.1f}" if band["high"] else f">= {band['low']:.1f}",
+                             justify="right")
+        for name, row in report["falls_by_friction"].items():
+            bands.add_row(name, *(f"{band['falls']}/{band['episodes']}" for band in row))
+        console.print(bands)
     return 0

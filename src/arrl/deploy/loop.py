@@ -55,7 +55,7 @@ def run_episode(controller: DeployController, robot, seed: int | None = None, ma
     return {"return": total, "distance": robot.distance, "steps": steps, "fell": fell, "terms": terms,
             "ended": "fell" if fell else _ended(controller), "stop_reason": controller.stop_reason,
             "fault": controller.fault, "clipped": clipped, "gate_closed_steps": controller.schedule.gate_closed_steps,
-            "full_weight_step": controller.schedule.full_weight_step}
+            "full_weight_step": controller.schedule.full_weight_step, "ground_friction": robot.ground_friction}
 
 
 @dataclass

@@ -71,6 +71,11 @@ class SimulatedRobot:
         return self.env.has_fallen(self.true)
 
     @property
+    def ground_friction(self) -> float:
+        """This episode's floor friction (the profile's draw)."""
+        return self.robot.ground_friction
+
+    @property
     def distance(self) -> float:
         """m, the torso's x from the episode start."""
         return float(self.true.base_pos[0]) - self._x0

@@ -46,7 +46,7 @@ def run_episode(env, policy: Policy | None = None, seed: int | None = None, sett
         if on_step is not None:
             on_step(env, info)
     return {"return": total, "distance": float(info.get("distance", np.nan)), "steps": steps,
-            "fell": bool(terminated), "terms": terms}
+            "fell": bool(terminated), "terms": terms, "ground_friction": env.unwrapped.robot.ground_friction}
 
 
 def run_episodes(env, policy: Policy | None, episodes: int, seed: int, settles: Sequence[int] | None = None,
@@ -90,6 +90,7 @@ def summarise(episodes: list[dict]) -> dict:
         "distances": distances,
         "steps": steps,
         "fell": [e["fell"] for e in episodes],
+        "ground_friction": [e["ground_friction"] for e in episodes],
     }
 
 

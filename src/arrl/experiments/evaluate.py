@@ -13,6 +13,8 @@ Rows (each a :func:`~arrl.envs.episodes.summarise` subset):
   not the exploration noise.
 
 The same seeds give the same episodes on every row: a randomised profile draws the same robots.
+Where the episodes' floors differ, ``falls_by_friction`` counts each row's falls per band of
+ground friction: on ``randomised:R`` the floor decides most falls of the walking gaits.
 """
 
 from __future__ import annotations
@@ -24,12 +26,28 @@ import numpy as np
 from arrl.envs.episodes import run_episodes, sb3_policy
 
 ROW_FIELDS = ("mean_return", "std_return", "mean_distance", "min_distance", "falls", "mean_steps", "min_steps",
-              "returns", "distances")
+              "returns", "distances", "fell")
+FRICTION_BANDS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)  # lower edges of the bands of falls_by_friction (the last is open)
 DEFAULT_SEED = 12345  # first fresh episode: no training or evaluation seed of a run reaches it
 
 
 def _row(summary: dict) -> dict:
     return {k: summary[k] for k in ROW_FIELDS}
+
+
+def falls_by_friction(fell, friction, bands=FRICTION_BANDS) -> list[dict]:
+    """Falls per band of ground friction: ``{"low", "high" (None: open), "episodes", "falls"}`` for
+    every band that holds an episode; a friction below the first edge falls in the first band."""
+    if len(fell) != len(friction):
+        raise ValueError(f"{len(fell)} episodes but {len(friction)} frictions")
+    index = np.clip(np.searchsorted(bands, friction, side="right") - 1, 0, len(bands) - 1)
+    out = []
+    for i, low in enumerate(bands):
+        members = [bool(f) for f, j in zip(fell, index) if j == i]
+        if members:
+            out.append({"low": low, "high": bands[i + 1] if i + 1 < len(bands) else None,
+                        "episodes": len(members), "falls": sum(members)})
+    return out
 
 
 def _difference(a: dict, b: dict) -> dict:
@@ -56,7 +74,9 @@ def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5,
     profile = load_run_config(run).eval_profile if profile is None else profile
     config, env, policy = load_best(run, profile)
     theta = env.theta
-    rows = {"policy": _row(run_episodes(env, policy, episodes, seed))}
+    first = run_episodes(env, policy, episodes, seed)
+    friction = first["ground_friction"]  # the same robots on every row
+    rows = {"policy": _row(first)}
     if policy is not None:
         import torch
 
@@ -71,11 +91,15 @@ def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5,
             env.set_theta(start)
             rows[name] = _row(run_episodes(env, None, episodes, seed))
     env.close()
+    by_friction = {}
+    if len(set(friction)) > 1:
+        by_friction = {name: falls_by_friction(row["fell"], friction) for name, row in rows.items()}
     return {
         "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
         "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
-        "profile": profile, "episodes": episodes, "seed": seed,
+        "profile": profile, "episodes": episodes, "seed": seed, "ground_friction": friction,
         **rows,
+        "falls_by_friction": by_friction,
         "residual_share": _difference(rows["policy"], rows["theta_alone"]),
         "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
         "beats_initial_theta": bool(rows["policy"]["mean_return"] > rows["initial_theta"]["mean_return"]),

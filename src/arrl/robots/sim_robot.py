@@ -82,6 +82,12 @@ class SimRobot:
     def latency_steps(self) -> int:
         return int(self.draw.latency_steps)
 
+    @property
+    def ground_friction(self) -> float:
+        """This episode's floor friction: the draw's, else the model's (on a randomised robot the
+        axis that decides most falls, ``arrl evaluate``)."""
+        return float(self.params.ground_friction if self.draw.ground_friction is None else self.draw.ground_friction)
+
     # --- episodes -------------------------------------------------------------------------
     def new_episode(self, rng: np.random.Generator) -> ProfileDraw:
         """Draw this episode's robot from ``rng`` and apply it (the nominal profile draws nothing)."""
