@@ -286,13 +286,13 @@ PRESETS = {
     #    robot the same search settles on standing still, which never falls. Its 5 best run from
     #    every reset; the agent starts from the best that never fell.
     # 2. ARRL on the randomised robot: SB3 PPO (about 9x TD3's env steps/s here) over 2 envs in
-    #    subprocesses, the paper's additive residual, zero-initialised action layer and a small
-    #    initial std (log-std -3: 0.05 per action, 0.0075 rad on the hind targets). The tuned gait
-    #    is that sensitive: on randomised:0.1 it falls in 11 of 20 episodes alone, 13 of 20 under
-    #    noise of std 0.05 and 20 of 20 under std 0.22 (log-std -1.5), where the optimiser's
-    #    fitness would score the noise. The integrated form turns any noise into a random walk of
-    #    the hind offsets. The same CMA continues with H = 3 after 20 episodes, told only returns
-    #    of episodes that ran with its candidate.
+    #    subprocesses, the paper's additive residual, a zero-initialised action layer and an initial
+    #    log-std of -1.5. For its first 800 episodes theta' holds the warm start's choice: a residual
+    #    learns while the gait under it stands still (residual policy learning's fixed base), and the
+    #    wider noise finds the corrections the randomised floor needs. With log-std -3 and the CMA
+    #    moving theta' from the 20th episode on, the residual added little (README, "Training").
+    #    Then the same CMA continues with H = 3, told only returns of episodes that ran with its
+    #    candidate. The integrated form turns any noise into a random walk of the hind offsets.
     "quick": {
         "agent": "ppo",
         "optimiser": "cmaes",
@@ -303,7 +303,7 @@ PRESETS = {
         "n_envs": 2,
         "steps": 1_500_000,
         "episodes_per_update": 3,
-        "optimiser_warmup_episodes": 20,
+        "optimiser_warmup_episodes": 800,
         "optimiser_sigma": 0.5,
         "optimiser_restarts": 3,
         "bb_warmstart_episodes": 800,
@@ -312,7 +312,7 @@ PRESETS = {
         "bb_warmstart_finalists": 5,
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
-        "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -3.0},
+        "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
         # 3. Half the RL phase's training episodes start under progressive deployment's ramps (paper
         #    eqs. 8-9): the residual also learns the states a progressive start passes through. Seed 0
         #    on low_friction: 7/10 falls directly and 10/10 progressively without them, 0/10 and 0/10
