@@ -314,10 +314,10 @@ PRESETS = {
         "checkpoint_every": 100_000,
         "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
         # 3. Half the RL phase's training episodes start under progressive deployment's ramps (paper
-        #    eqs. 8-9): the residual also learns the states a progressive start passes through. Seed 0
-        #    on low_friction: 7/10 falls directly and 10/10 progressively without them, 0/10 and 0/10
-        #    with them; seeds 1 and 2 still fall there, and seed 1 more often progressively on
-        #    real_robot (README, three seeds).
+        #    eqs. 8-9): the residual also learns the states a progressive start passes through.
+        #    Measured on the preset before its hold, seed 0 on low_friction: 7/10 falls directly and
+        #    10/10 progressively without them, 0/10 and 0/10 with them; seeds 1 and 2 still fell
+        #    there (README, three seeds).
         "env_kwargs": {"progressive_starts": 0.5},
     },
 }
