@@ -40,14 +40,11 @@ def falls_by_friction(fell, friction, bands=FRICTION_BANDS) -> list[dict]:
     every band that holds an episode; a friction below the first edge falls in the first band."""
     if len(fell) != len(friction):
         raise ValueError(f"{len(fell)} episodes but {len(friction)} frictions")
-    index = np.clip(np.searchsorted(bands, friction, side="right") - 1, 0, len(bands) - 1)
-    out = []
-    for i, low in enumerate(bands):
-        members = [bool(f) for f, j in zip(fell, index) if j == i]
-        if members:
-            out.append({"low": low, "high": bands[i + 1] if i + 1 < len(bands) else None,
-                        "episodes": len(members), "falls": sum(members)})
-    return out
+    band = np.clip(np.searchsorted(bands, friction, side="right") - 1, 0, len(bands) - 1)
+    fell = np.asarray(fell, bool)
+    return [{"low": low, "high": bands[i + 1] if i + 1 < len(bands) else None,
+             "episodes": int(np.sum(band == i)), "falls": int(np.sum(fell[band == i]))}
+            for i, low in enumerate(bands) if np.any(band == i)]
 
 
 def _difference(a: dict, b: dict) -> dict:
