@@ -486,6 +486,49 @@ def test_parallel_envs_same_seed_same_metrics(tmp_path):
     assert runs[0] == runs[1]
 
 
+def test_policy_mean_fitness_scores_theta_on_the_policys_mean_not_the_training_episodes(tmp_path, monkeypatch):
+    from arrl.envs.episodes import run_episode
+    from arrl.learning import trainer as trainer_module
+
+    scored = []  # (theta', the model's mean policy, seed, episode) of every fitness episode
+
+    def recording(env, policy=None, seed=None, **kwargs):
+        episode = run_episode(env, policy, seed=seed, **kwargs)
+        if policy is not None and getattr(policy, "model", None) is not None and seed is not None \
+                and seed >= trainer_module.FITNESS_SEED_OFFSET:
+            scored.append((env.unwrapped.theta.copy(), policy, seed, episode))
+        return episode
+
+    monkeypatch.setattr(trainer_module, "run_episode", recording)
+    config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, profile="randomised:0.1",
+                  optimiser_warmup_episodes=2, fitness_episodes="policy_mean", rl={"n_steps": 40, "batch_size": 16})
+    summary = Trainer(config, tmp_path / "a", show_progress=False).run()
+    episodes, told = read(tmp_path / "a" / "episodes.csv"), read(tmp_path / "a" / "optimiser.csv")
+    assert told and len(scored) == 2 * len(told)
+    assert summary["fitness_env_steps"] == sum(e["steps"] for *_, e in scored)
+    # not training data: the training episodes alone fill the RL phase's steps
+    assert sum(int(r["length"]) for r in episodes) <= summary["main_steps"]
+    for i, row in enumerate(told):
+        pair = scored[2 * i: 2 * i + 2]
+        # the fitness is the mean return of two episodes of the told theta' under the policy's mean
+        assert -float(row["fitness"]) == pytest.approx(np.mean([e["return"] for *_, e in pair]))
+        assert all(float(row["theta_omega"]) == pytest.approx(theta[1]) for theta, *_ in pair)
+        assert [seed for _, _, seed, _ in pair] == [pair[0][2], pair[0][2] + 1]
+        # Algorithm 1's cadence: no tell before H = 2 training episodes followed the hold or the last tell
+        assert int(row["episode"]) >= 2 + 2 * (i + 1)
+    assert len({seed for _, _, seed, _ in scored}) == len(scored)  # fresh robots for every tell
+    # deterministic: the same seed and config tell the same
+    Trainer(config, tmp_path / "b", show_progress=False).run()
+    assert deterministic_columns(read(tmp_path / "b" / "optimiser.csv")) == deterministic_columns(told)
+
+
+def test_policy_mean_fitness_needs_an_agent_and_an_optimiser():
+    with pytest.raises(ValueError, match="fitness_episodes 'policy_mean' needs an agent and an optimiser"):
+        tiny(agent="none", optimiser="cmaes", fitness_episodes="policy_mean")
+    with pytest.raises(ValueError, match="fitness_episodes must be one of training, policy_mean"):
+        tiny(agent="ppo", optimiser="cmaes", fitness_episodes="mean")
+
+
 def _stopped_after_checkpoints(config, out, monkeypatch, checkpoints: int = 2) -> None:
     """Run until the given number of checkpoints is written, then stop as Ctrl-C would."""
     original, calls = Trainer.checkpoint, []
@@ -518,9 +561,10 @@ def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tm
             deterministic_columns(read(tmp_path / "straight" / name)), name
 
 
-def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch):
+@pytest.mark.parametrize("fitness_episodes", ["training", "policy_mean"])
+def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch, fitness_episodes):
     config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, eval_every=160, checkpoint_every=160,
-                  profile="randomised:0.1", rl={"n_steps": 40, "batch_size": 16})
+                  profile="randomised:0.1", fitness_episodes=fitness_episodes, rl={"n_steps": 40, "batch_size": 16})
     Trainer(config, tmp_path / "straight", show_progress=False).run()
     _stopped_after_checkpoints(config, tmp_path / "killed", monkeypatch)
     Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()

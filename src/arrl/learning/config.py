@@ -11,6 +11,7 @@ from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
 
+FITNESS_EPISODES = ("training", "policy_mean")  # TrainConfig.fitness_episodes
 DEFAULT_PRESET = "quick"  # what ``arrl train`` runs without arguments
 
 # BipedalWalkConfig fields a run sets through TrainConfig fields of their own (base_controller: off
@@ -162,6 +163,11 @@ class TrainConfig:
     # seed (the paper), "middle" of the ranges, or values in THETA_NAMES order
     fitness: str = "return"  # an optimiser step minimises -mean "return" or -mean "distance" (m) of its episodes
     fall_penalty: float = 0.0  # ... plus this times the fraction of its episodes that fell (ended early)
+    # the episodes that score an optimiser step of the RL phase: "training", the training episodes that
+    # ran with its theta' (Algorithm 1; the policy explores in them), or "policy_mean", H episodes of its
+    # own run between rollouts with the policy's mean action on the training profile (no training data,
+    # not counted as env steps): the fitness then measures theta' under the policy, not the exploration
+    fitness_episodes: str = "training"
     bb_resets: str = "random"  # resets of zero-action episodes: "random" (drawn from the env's stream), or
     # "spread": a theta's H episodes start from settles spread evenly over the reset range (at most one per
     # settle), reset seed `seed`, the same for every theta' (candidates compared on equal terms)
@@ -227,6 +233,12 @@ class TrainConfig:
             raise ValueError(f"optimiser_budget must be >= 1 or None, got {self.optimiser_budget}")
         if self.fitness not in FITNESSES:
             raise ValueError(f"fitness must be one of {', '.join(FITNESSES)}, got {self.fitness!r}")
+        if self.fitness_episodes not in FITNESS_EPISODES:
+            raise ValueError(f"fitness_episodes must be one of {', '.join(FITNESS_EPISODES)}, "
+                             f"got {self.fitness_episodes!r}")
+        if self.fitness_episodes == "policy_mean" and self.family != "arrl":
+            raise ValueError(f"fitness_episodes 'policy_mean' needs an agent and an optimiser (ARRL); "
+                             f"{FAMILY_NAMES[self.family]} has no policy mean to score theta' with")
         if self.bb_resets not in ("random", "spread"):
             raise ValueError(f"bb_resets must be 'random' or 'spread', got {self.bb_resets!r}")
         if self.theta0 not in ("random", "middle"):

@@ -36,6 +36,12 @@ class ThetaScheduler:
         fall_penalty: see :func:`step_fitness`.
     """
 
+    # training episodes score the theta' they ran with (Algorithm 1); False: the trainer scores each
+    # theta' on episodes of its own (:meth:`tell`) and training episodes are only counted (a class
+    # attribute: schedulers pickled before it existed read True)
+    tells_from_training: bool = True
+    _untold = 0  # training episodes since the last tell, when not tells_from_training
+
     def __init__(self, optimiser: ThetaOptimiser | None, theta, episodes_per_update: int = 10,
                  warmup_episodes: int = 0, fitness: str = "return", fall_penalty: float = 0.0):
         if episodes_per_update < 1:
@@ -60,6 +66,7 @@ class ThetaScheduler:
     def _start_optimiser(self) -> None:
         self._started = True
         self._window = []
+        self._untold = 0
         self.theta = self.optimiser.ask()
 
     def pause(self, episodes: int, theta) -> None:
@@ -90,17 +97,38 @@ class ThetaScheduler:
             if self.episodes >= self.warmup_episodes:
                 self._start_optimiser()
             return None
+        if not self.tells_from_training:
+            self._untold += 1
+            return None
         if self.optimiser.exhausted or not np.array_equal(np.asarray(theta_ran, float), self.theta):
             return None
         self._window.append((float(episode_return), float(distance), bool(fell)))
         if len(self._window) < self.episodes_per_update:
             return None
         returns, distances, falls = (list(column) for column in zip(*self._window))
+        self._window = []
+        return self.tell(returns, distances, falls)
+
+    @property
+    def asking(self) -> bool:
+        """The optimiser is past its hold and has budget left: the current theta' awaits a tell."""
+        return self.optimiser is not None and self._started and not self.optimiser.exhausted
+
+    @property
+    def tell_due(self) -> bool:
+        """Not telling from training episodes: H training episodes have finished since the last tell
+        (Algorithm 1's cadence), so the trainer should score the current theta' and :meth:`tell`."""
+        return not self.tells_from_training and self.asking and self._untold >= self.episodes_per_update
+
+    def tell(self, returns, distances, falls) -> dict:
+        """Score the current theta' on these episodes of it, tell the optimiser, ask the next theta'."""
+        if not self.asking:
+            raise RuntimeError("tell: the optimiser is holding theta' or has spent its budget")
         fitness = step_fitness(returns if self.fitness == "return" else distances, falls, self.fall_penalty)
-        told = {"index": self.optimiser_steps, "episode": self.episodes, "fitness": fitness, "returns": returns,
-                "distances": distances, "fell": falls, "theta": self.theta.tolist()}
+        told = {"index": self.optimiser_steps, "episode": self.episodes, "fitness": fitness, "returns": list(returns),
+                "distances": list(distances), "fell": list(falls), "theta": self.theta.tolist()}
         self.optimiser.tell(fitness)
         self.optimiser_steps += 1
-        self._window = []
+        self._untold = 0
         self.theta = self.optimiser.ask()
         return told

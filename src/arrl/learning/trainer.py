@@ -54,6 +54,7 @@ from arrl.learning.vec_env import make_vec_env, restore_envs, snapshot_envs
 
 _now = time.monotonic  # the checkpoint clock (a test may wind it)
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes never reuse a training seed
+FITNESS_SEED_OFFSET = 2_000_003  # nor do the policy-mean fitness episodes (fitness_episodes "policy_mean")
 METRIC_LOGS = ("episodes", "evals", "optimiser")  # RUN/<name>.csv
 # the figures of a finalist's settle sweep kept in RUN/warmstart.json and RUN/finalists.json
 SWEEP_FIGURES = ("episodes", "mean_return", "std_return", "mean_distance", "std_distance", "mean_steps", "min_steps",
@@ -110,6 +111,7 @@ class _Counters:
     next_checkpoint: int = 0
     last_checkpoint_step: int = 0  # env_steps at the last checkpoint (the warm start's interval counts from it)
     train_seconds: float = 0.0  # wall time spent training (not evaluating), for steps/s
+    fitness_steps: int = 0  # env steps of the policy-mean fitness episodes (not in env_steps)
     rows: dict = field(default_factory=dict)
 
 
@@ -135,6 +137,7 @@ class Trainer:
         self.bb_tells: list[dict] = []  # the tells of the black-box phases (the scheduler's records)
         self.finalists: dict | None = None  # the pure black-box search's finalists (RUN/finalists.json)
         self._eval_env = None
+        self._fitness_env = None
 
     # --- set-up -------------------------------------------------------------------
     def _open_logs(self) -> None:
@@ -179,6 +182,7 @@ class Trainer:
         c = self.config
         self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs)
         self.vec_env.env_method("set_theta", self.scheduler.theta)
+        self.scheduler.tells_from_training = c.fitness_episodes == "training"
         self.model = make_agent(c.agent, self.vec_env, c.rl, seed=c.seed, total_steps=c.steps)
 
     def _restore(self, folder: Path) -> None:
@@ -286,14 +290,40 @@ class Trainer:
         told = self.scheduler.episode_finished(end["return"], end["theta"], distance=end["distance"],
                                                fell=end["terminated"])
         if told is not None:
-            self.optimiser_log.append({"index": told["index"], "step": step, "episode": told["episode"],
-                                       "fitness": told["fitness"], **self._theta_cols(told["theta"])})
-            if phase != "rl":
-                self.bb_tells.append(told)
-            self.tb.add_scalar("optimiser/fitness", told["fitness"], step)
-            for name, value in zip(self.names, told["theta"]):
-                self.tb.add_scalar(f"theta/{name}", value, step)
+            self._log_tell(told, phase)
         return not np.array_equal(before, self.scheduler.theta)
+
+    def _log_tell(self, told: dict, phase: str) -> None:
+        step = self.counters.env_steps
+        self.optimiser_log.append({"index": told["index"], "step": step, "episode": told["episode"],
+                                   "fitness": told["fitness"], **self._theta_cols(told["theta"])})
+        if phase != "rl":
+            self.bb_tells.append(told)
+        self.tb.add_scalar("optimiser/fitness", told["fitness"], step)
+        for name, value in zip(self.names, told["theta"]):
+            self.tb.add_scalar(f"theta/{name}", value, step)
+
+    def policy_mean_tell(self) -> bool:
+        """fitness_episodes "policy_mean": score the current theta' on H episodes of the policy's mean
+        action on the training profile, tell the optimiser, and hand the next theta' to the training
+        envs; True when it told. Reset seeds follow the tell's index, so a resumed run repeats them."""
+        c, scheduler = self.config, self.scheduler
+        if not scheduler.tell_due:
+            return False
+        if self._fitness_env is None:
+            self._fitness_env = make_env(c, c.profile)
+        env = self._fitness_env
+        env.set_theta(scheduler.theta)
+        policy = sb3_policy(self.model)
+        # a million reset seeds per run seed: far more than any budget's tells x H
+        first = FITNESS_SEED_OFFSET + 1_000_000 * c.seed + scheduler.episodes_per_update * scheduler.optimiser_steps
+        episodes = [run_episode(env, policy, seed=first + i) for i in range(scheduler.episodes_per_update)]
+        self.counters.fitness_steps += sum(e["steps"] for e in episodes)
+        told = scheduler.tell([e["return"] for e in episodes], [e["distance"] for e in episodes],
+                              [e["fell"] for e in episodes])
+        self._log_tell(told, "rl")
+        self.vec_env.env_method("set_theta", scheduler.theta)
+        return True
 
     def evaluate(self) -> dict:
         """The policy and its theta' alone, on the same fresh episodes of the evaluation profile."""
@@ -607,6 +637,7 @@ class Trainer:
             "best_eval_return": c.best_return,
             "best_step": c.best_step,
             "train_seconds": c.train_seconds,
+            "fitness_env_steps": c.fitness_steps,
             "steps_per_s": c.main_steps / c.train_seconds if c.train_seconds else None,
             "final_theta": dict(zip(self.names, map(float, self.scheduler.theta))),
         }
@@ -617,8 +648,9 @@ class TrainCallback(BaseCallback):
 
     On every step: count env steps, log finished episodes, book them with the scheduler and
     hand a new theta' to every training env (it applies from each env's next reset). At the
-    start of every rollout (after the previous update): the actor's burn-in switch, then any
-    evaluation or checkpoint that fell due, timed out of the training rate.
+    start of every rollout (after the previous update): a policy-mean tell when one is due
+    (timed as training), the actor's burn-in switch, then any evaluation or checkpoint that
+    fell due, timed out of the training rate.
     """
 
     def __init__(self, trainer: Trainer, refresh_every: int = 1000):
@@ -637,6 +669,7 @@ class TrainCallback(BaseCallback):
 
     def _on_rollout_start(self) -> None:
         trainer = self.trainer
+        trainer.policy_mean_tell()  # part of training's wall time
         self._lap()
         freeze_actor(self.model, trainer.counters.main_steps < trainer.config.rl.actor_burnin_steps)
         trainer.due_events()
