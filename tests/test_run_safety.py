@@ -168,6 +168,45 @@ def test_sigint_and_sigterm_checkpoint_then_stop_and_the_run_resumes(tmp_path):
     assert_same_metrics(out, reference)
 
 
+def _children(pid: int) -> int:
+    """How many processes have ``pid`` as their parent (Linux's /proc)."""
+    count = 0
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+        except OSError:
+            continue
+        count += int(stat.rsplit(")", 1)[1].split()[1]) == pid
+    return count
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_to_the_whole_process_group_still_checkpoints_then_stops(tmp_path, sig):
+    """Ctrl-C, Slurm's scancel and `kill -- -PGID` signal the env workers too: they must outlive it
+    until the trainer has written its checkpoint."""
+    config_file = write_config(tmp_path, agent="ppo", n_envs=2, steps=200_000, checkpoint_every=100_000,
+                               eval_every=100_000, bb_warmstart_episodes=0, rl={"n_steps": 40, "batch_size": 20,
+                                                                                "net_arch": [8, 8]})
+    out = tmp_path / "run"
+    proc = subprocess.Popen(train_cmd(out, config_file), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while _children(proc.pid) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(4.0)  # into the RL phase's rollouts
+    assert proc.poll() is None, proc.communicate()[1]
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=120)
+    assert "Traceback" not in err, err
+    assert proc.returncode == (143 if sig == signal.SIGTERM else 130), err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("arrl: interrupted") and "checkpoint" in last and "--resume" in last, err
+    written = last.split("checkpoint ")[1].split(";")[0]  # taken in the RL phase, named by its step
+    assert (out / "checkpoints" / written).is_dir() and int(written.split("-")[1]) > 0, err
+    assert (out / "checkpoints" / "latest").read_text().strip() == written
+
+
 # --- in-process runs -----------------------------------------------------------------------------
 def tiny(**changes) -> TrainConfig:
     family = changes.get("agent", BASE["agent"]), changes.get("optimiser", BASE["optimiser"])

@@ -83,10 +83,12 @@ def _worker_env(env_fn):
     import signal
 
     _die_with_parent()
-    # Ctrl-C reaches the whole process group: the trainer checkpoints and then closes its workers;
-    # a worker must neither stop on its own nor inherit the trainer's handler (and its note)
+    # Ctrl-C reaches the whole process group, and so does a SIGTERM from Slurm (scancel, the time
+    # limit), `kill -- -PGID` or `pkill -f`: the trainer checkpoints and then closes its workers, so
+    # a worker must neither stop on its own nor inherit the trainer's handler (and its note). A
+    # worker whose trainer is gone dies with it (above)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     return EpisodeMonitor(env_fn())
 
 
