@@ -191,11 +191,14 @@ def test_a_signal_to_the_whole_process_group_still_checkpoints_then_stops(tmp_pa
     proc = subprocess.Popen(train_cmd(out, config_file), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 120
-    while _children(proc.pid) < 2 and proc.poll() is None and time.monotonic() < deadline:
+    episodes, deadline = out / "episodes.csv", time.monotonic() + 120
+
+    def rl_episodes() -> int:  # rows are flushed one by one; no warm start, so every row is the RL phase's
+        return max(len(episodes.read_text().splitlines()) - 1, 0) if episodes.exists() else 0
+
+    while (_children(proc.pid) < 2 or rl_episodes() < 3) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    time.sleep(4.0)  # into the RL phase's rollouts
-    assert proc.poll() is None, proc.communicate()[1]
+    assert proc.poll() is None and _children(proc.pid) >= 2, proc.communicate()[1]
     os.killpg(proc.pid, sig)
     _, err = proc.communicate(timeout=120)
     assert "Traceback" not in err, err
