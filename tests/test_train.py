@@ -487,19 +487,20 @@ def test_parallel_envs_same_seed_same_metrics(tmp_path):
 
 
 def test_policy_mean_fitness_scores_theta_on_the_policys_mean_not_the_training_episodes(tmp_path, monkeypatch):
+    from arrl.envs import episodes as episodes_module
     from arrl.envs.episodes import run_episode
     from arrl.learning import trainer as trainer_module
 
     scored = []  # (theta', the model's mean policy, seed, episode) of every fitness episode
 
-    def recording(env, policy=None, seed=None, **kwargs):
-        episode = run_episode(env, policy, seed=seed, **kwargs)
+    def recording(env, policy=None, seed=None, *args, **kwargs):
+        episode = run_episode(env, policy, seed, *args, **kwargs)
         if policy is not None and getattr(policy, "model", None) is not None and seed is not None \
                 and seed >= trainer_module.FITNESS_SEED_OFFSET:
             scored.append((env.unwrapped.theta.copy(), policy, seed, episode))
         return episode
 
-    monkeypatch.setattr(trainer_module, "run_episode", recording)
+    monkeypatch.setattr(episodes_module, "run_episode", recording)  # what run_episodes calls
     config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, profile="randomised:0.1",
                   optimiser_warmup_episodes=2, fitness_episodes="policy_mean", rl={"n_steps": 40, "batch_size": 16})
     summary = Trainer(config, tmp_path / "a", show_progress=False).run()

@@ -42,9 +42,13 @@ def falls_by_friction(fell, friction, bands=FRICTION_BANDS) -> list[dict]:
         raise ValueError(f"{len(fell)} episodes but {len(friction)} frictions")
     band = np.clip(np.searchsorted(bands, friction, side="right") - 1, 0, len(bands) - 1)
     fell = np.asarray(fell, bool)
-    return [{"low": low, "high": bands[i + 1] if i + 1 < len(bands) else None,
-             "episodes": int(np.sum(band == i)), "falls": int(np.sum(fell[band == i]))}
-            for i, low in enumerate(bands) if np.any(band == i)]
+    out = []
+    for i, low in enumerate(bands):
+        members = band == i
+        if members.any():
+            out.append({"low": low, "high": bands[i + 1] if i + 1 < len(bands) else None,
+                        "episodes": int(members.sum()), "falls": int(fell[members].sum())})
+    return out
 
 
 def _difference(a: dict, b: dict) -> dict:

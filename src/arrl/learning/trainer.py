@@ -317,10 +317,9 @@ class Trainer:
         policy = sb3_policy(self.model)
         # a million reset seeds per run seed: far more than any budget's tells x H
         first = FITNESS_SEED_OFFSET + 1_000_000 * c.seed + scheduler.episodes_per_update * scheduler.optimiser_steps
-        episodes = [run_episode(env, policy, seed=first + i) for i in range(scheduler.episodes_per_update)]
-        self.counters.fitness_steps += sum(e["steps"] for e in episodes)
-        told = scheduler.tell([e["return"] for e in episodes], [e["distance"] for e in episodes],
-                              [e["fell"] for e in episodes])
+        result = run_episodes(env, policy, scheduler.episodes_per_update, seed=first)
+        self.counters.fitness_steps += sum(result["steps"])
+        told = scheduler.tell(result["returns"], result["distances"], result["fell"])
         self._log_tell(told, "rl")
         self.vec_env.env_method("set_theta", scheduler.theta)
         return True
