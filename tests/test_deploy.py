@@ -328,14 +328,19 @@ def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsy
 
 def test_deployment_table_pairs_each_episode_direct_and_progressive(exported, capsys):
     """``arrl deployment-table`` on a run and a theta' file: one row per source and profile, whose
-    paired counts add up to the two fall counts; a missing source is one line, exit 2."""
+    paired counts add up to the two fall counts, with a progress line per row; a missing source is one
+    line, exit 2."""
     from arrl.experiments.demo import DEFAULT_PARAMS as theta  # the shipped Sine theta'
 
     run, _ = exported
     assert main(["deployment-table", str(run), str(theta), "--profile", "low_friction", "--episodes", "2",
                  "--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)["rows"]
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)["rows"]
     assert [r["profile"] for r in rows] == ["low_friction"] * 2 and rows[1]["source"].startswith("sine theta'")
+    progress = captured.err.splitlines()  # one plain line per finished row, on stderr
+    assert [line.split(":")[0] for line in progress] == ["arrl deployment-table 1/2", "arrl deployment-table 2/2"]
+    assert f"progressive {rows[1]['progressive_falls']}/2" in progress[1]
     for r in rows:
         assert r["direct_falls"] - r["progressive_falls"] == r["fell_only_direct"] - r["fell_only_progressive"]
         assert 0 <= r["fell_only_progressive"] <= r["progressive_falls"] <= 2 and 0 < r["p_progressive_worse"] <= 1

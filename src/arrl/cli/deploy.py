@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 from arrl.cli.common import CliError, add_progressive_options, emit, positive_float, positive_int, progressive_config
@@ -113,7 +114,15 @@ def cmd_deployment_table(args) -> int:
             raise CliError(f"{source!r} does not exist (give run folders or theta' JSON files)")
     from arrl.experiments.deployment import deployment_table, table_markdown
 
-    rows = deployment_table(args.sources, args.profiles, args.episodes, args.seed, progressive_config(args))
+    start = time.perf_counter()
+
+    def progress(row, done, total):  # one plain line per row on stderr: a 24-row table takes minutes
+        print(f"arrl deployment-table {done}/{total}: {row['source']} on {row['profile']}: falls direct "
+              f"{row['direct_falls']}/{row['episodes']}, progressive {row['progressive_falls']}/{row['episodes']} "
+              f"({(time.perf_counter() - start) / 60:.1f} min)", file=sys.stderr, flush=True)
+
+    rows = deployment_table(args.sources, args.profiles, args.episodes, args.seed, progressive_config(args),
+                            on_row=progress)
     if args.json:
         emit({"rows": rows}, True)
     else:

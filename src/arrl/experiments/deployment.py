@@ -147,13 +147,14 @@ def paired_falls(direct_fell, progressive_fell) -> dict:
 
 
 def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABLE_SEED,
-                     progressive: ProgressiveConfig = ProgressiveConfig()) -> list[dict]:
+                     progressive: ProgressiveConfig = ProgressiveConfig(), on_row=None) -> list[dict]:
     """One row per (source, profile): direct and ``progressive`` return, distance, falls (and stops),
     and the falls as pairs (:func:`paired_falls`: ``fell_only_direct``, ``fell_only_progressive``,
     ``p_progressive_worse``).
 
     ``sources``: run folders and theta' JSON files (``assets/theta/*.json``); ``profiles`` None:
-    the fixed evaluation profiles of ``arrl/robots/profiles.toml``.
+    the fixed evaluation profiles of ``arrl/robots/profiles.toml``. ``on_row(row, done, total)``,
+    if given, is called as each row is complete (a long table's progress).
     """
     from arrl.envs.episodes import run_episodes
     from arrl.experiments.export import deploy_spec
@@ -162,6 +163,7 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
 
     profiles = list(evaluation_profiles() if profiles is None else profiles)
     rows = []
+    total = len(sources) * len(profiles)
     for source in map(Path, sources):
         label, config, theta, policy = _source(source)
         for profile in profiles:
@@ -178,6 +180,8 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
                          **{f"progressive_{k}": ramped[k] for k in ("mean_return", "mean_distance", "falls", "falls_after_ramps", "stops")},
                          "fell_only_direct": pairs["only_direct"], "fell_only_progressive": pairs["only_progressive"],
                          "p_progressive_worse": pairs["p_progressive_worse"]})
+            if on_row is not None:
+                on_row(rows[-1], len(rows), total)
     return rows
 
 
