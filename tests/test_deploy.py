@@ -17,7 +17,8 @@ from arrl.modes.progressive import ORIGINAL_START_DELAY_S
 from test_export import exported  # noqa: F401  (the session's tiny run and its export)
 
 NO_TIME_LIMIT = SafetyConfig(time_limit_s=None)
-ORIGINAL = ProgressiveConfig(start_delay_s=ORIGINAL_START_DELAY_S)  # the original robot's 200 ticks: short tests
+# the original robot's 200 ticks (short tests) and eqs. 8-9's hold: what training's progressive starts run
+ORIGINAL = ProgressiveConfig(start_delay_s=ORIGINAL_START_DELAY_S, back_off_rate=0.0)
 
 
 def _env_episode(run, profile, seed, steps=1000):
@@ -89,6 +90,7 @@ def test_a_progressive_start_in_training_is_the_runtimes_progressive_deployment(
 
 def test_schedule_ramps_a_then_the_residual_at_the_robots_rates():
     assert ProgressiveConfig().start_delay_s == 2.0  # the default: the gate's window fills first
+    assert ProgressiveConfig().back_off_rate == 0.002  # the default backs A off while the gate fails
     config = ORIGINAL
     schedule = DeploymentSchedule(config, step_s=0.02)
     weights = [schedule.update(0.0, 0.0).as_tuple() for _ in range(80)]

@@ -134,8 +134,8 @@ def add_progressive_options(parser) -> None:
                                         limits.START_DELAY))
     parser.add_argument("--back-off", type=bounded(limits.BACK_OFF), metavar="R",
                         help=with_limit(f"with --progressive: A / A_set lowered per 2 ms tick while the pitch gate "
-                                        f"fails, ramped back when it holds (default {ProgressiveConfig.back_off_rate:g}: "
-                                        "the paper's hold, eqs. 8-9; docs/deployment.md)", limits.BACK_OFF))
+                                        f"fails, ramped back when it holds (default {ProgressiveConfig.back_off_rate:g}; "
+                                        "0: the paper's hold, eqs. 8-9; docs/deployment.md)", limits.BACK_OFF))
 
 
 def progressive_config(args):

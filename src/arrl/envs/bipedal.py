@@ -198,7 +198,8 @@ class BipedalWalkEnv(gym.Env):
         high = observation_high(config)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self.walker = walk_controller(config, self._theta)  # direct deployment: every weight 1
-        self._progressive = (ProgressiveConfig(start_delay_s=config.progressive_start_delay_s)
+        # training's progressive starts keep eqs. 8-9's hold: the presets were trained on it
+        self._progressive = (ProgressiveConfig(start_delay_s=config.progressive_start_delay_s, back_off_rate=0.0)
                              if config.progressive_starts > 0 else None)
         self._state = None  # what the sensors report (controller and policy)
         self._true_pitch_ref = 0.0

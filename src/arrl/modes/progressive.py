@@ -12,7 +12,7 @@ robot's per-tick rates, and once A passes ``residual_after`` of A_set it ramps t
 to 1. Both ramps advance only while the gate holds: the running means over ``gate_window_s`` of
 |e_pitch| and |d e_pitch / dt| below their thresholds (0.15 rad and 0.35 rad/s, paper section
 IV-D); while it fails both hold (eq. 9's k_2 t', the last value). With ``back_off_rate`` > 0 (ours,
-not the paper's) a failing gate lowers A instead, at any time after the start delay, full weight
+not the paper's; 0.002 by default, 0 gives eqs. 8-9's hold) a failing gate lowers A instead, at any time after the start delay, full weight
 included, and A ramps back up once the gate holds again: the paper asks that the errors "should
 always be below a threshold", and a gate that closes at full weight foretells most falls
 (docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
@@ -58,8 +58,9 @@ class ProgressiveConfig:
     amplitude_rates: tuple[tuple[float, float], ...] = ((0.0, 0.001), (0.2, 0.004), (0.4, 0.008))
     residual_after: float = 0.8  # A / A_set past which the residual ramps
     residual_rate: float = 0.01  # residual weight per 2 ms tick
-    # A / A_set lowered per 2 ms tick while the gate fails (0: eqs. 8-9's hold; the residual's weight holds either way)
-    back_off_rate: float = 0.0
+    # A / A_set lowered per 2 ms tick while the gate fails (0: eqs. 8-9's hold; the residual's weight holds either way);
+    # 0.002 fell less often than the hold on two sets of 50 held-out episodes per row (docs/deployment.md)
+    back_off_rate: float = 0.002
     tick_s: float = 0.002  # s, the tick the rates are given per
     # True: the step length dx ramps with A (the path blends out of the stance: at A = 0 the feet
     # would drag dx along the floor); False: A alone, as eq. 8 writes it
