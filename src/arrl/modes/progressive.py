@@ -11,11 +11,11 @@ the PD balancing; after ``start_delay_s`` (2 s; the original robot's 0.4 s) it r
 robot's per-tick rates, and once A passes ``residual_after`` of A_set it ramps the residual weight
 to 1. Both ramps advance only while the gate holds: the running means over ``gate_window_s`` of
 |e_pitch| and |d e_pitch / dt| below their thresholds (0.15 rad and 0.35 rad/s, paper section
-IV-D); while it fails both hold (eq. 9's k_2 t', the last value). With ``back_off_rate`` > 0 (ours,
-not the paper's; 0.002 by default, 0 gives eqs. 8-9's hold) a failing gate lowers A instead, at any time after the start delay, full weight
-included, and A ramps back up once the gate holds again: the paper asks that the errors "should
-always be below a threshold", and a gate that closes at full weight foretells most falls
-(docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
+IV-D); while it fails, eqs. 8-9 hold both (k_2 t', the last value). By default (``back_off_rate``
+0.002; ours, not the paper's; 0 gives the hold) a failing gate lowers A instead, at any time after
+the start delay, full weight included, and A ramps back up once the gate holds again: the paper
+asks that the errors "should always be below a threshold", and a gate that closes at full weight
+foretells most falls (docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
 +0.001, above 20 % of A_set +0.004, above 40 % +0.008; the residual +0.01. We read them as
 fractions of the target (A in the gait's own units differs by gait: metres, radians).
 
