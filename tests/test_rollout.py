@@ -125,12 +125,18 @@ def test_gait_search_improves_on_nothing_and_is_deterministic():
     assert first["fitness"] == ranked[1]["fitness"] > first["best_fitness"]
 
 
-def test_gait_search_cli_writes_a_params_file_with_its_command(tmp_path, capsys):
+def test_gait_search_cli_writes_a_params_file_with_its_command(tmp_path, capsys, monkeypatch):
+    import arrl.learning.progress
+
+    monkeypatch.setattr(arrl.learning.progress, "PLAIN_LINE_EVERY_S", 0.0)  # a line per episode
     out = tmp_path / "found.json"
     run = tmp_path / "search-run"
-    code, _, _ = run_cli(capsys, "gait-search", "--gait", "rose", "--budget", "2", "--seed", "1",
-                         "--finalists", "1", "--verify-episodes", "1", "--out", str(out), "--run-dir", str(run), "--json")
+    code, stdout, stderr = run_cli(capsys, "gait-search", "--gait", "rose", "--budget", "2", "--seed", "1",
+                                   "--finalists", "1", "--verify-episodes", "1", "--out", str(out), "--run-dir",
+                                   str(run), "--json")
     assert code == 0
+    assert json.loads(stdout)["theta"]  # --json: stdout is the result alone, progress goes to stderr
+    assert any(line.startswith("bb ") and " steps " in line for line in stderr.splitlines()), stderr
     body = json.loads(out.read_text())
     assert body["search"]["command"].startswith("arrl gait-search --gait rose --budget 2 --seed 1")
     # the search is a pure black-box training run: its folder, as arrl train --agent none writes it

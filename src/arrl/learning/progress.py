@@ -15,15 +15,18 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 _SHORT = {"A_over_omega": "A/w", "omega": "w", "Kpp": "Kpp", "Kdp": "Kdp", "Kpy": "Kpy", "Kdy": "Kdy", "dx": "dx"}
 
 
+PLAIN_LINE_EVERY_S = 30.0  # s between plain progress lines (no terminal)
+
+
 class TrainProgress:
     """A progress bar with the run's live figures; silent when disabled (tests, no terminal)."""
 
-    def __init__(self, total: int, family: str, names: list[str], enabled: bool = True, line_every: float = 30.0):
+    def __init__(self, total: int, family: str, names: list[str], enabled: bool = True, line_every: float | None = None):
         self.enabled = enabled
         self.total = total
         self.family = family
         self.plain = enabled and not sys.stderr.isatty()
-        self.line_every = line_every
+        self.line_every = PLAIN_LINE_EVERY_S if line_every is None else line_every
         self._last_line = time.perf_counter()
         self.names = names
         self.episodes = 0
