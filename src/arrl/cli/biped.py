@@ -108,7 +108,7 @@ def cmd_gait_search(args) -> int:
                               fitness=args.fitness, fall_penalty=args.fall_penalty,
                               episodes_per_candidate=args.episodes_per_candidate, theta0=theta0,
                               finalists=args.finalists, verify_episodes=args.verify_episodes, sigma=args.sigma)
-    result = run_gait_search(config, run_dir=args.run_dir, show_progress=True)  # progress on stderr: --json keeps stdout clean
+    result = run_gait_search(config, run_dir=args.run_dir, show_progress=True)  # on stderr: --json's stdout stays clean
     command = (f"arrl gait-search --gait {config.gait} --budget {config.budget} --seed {config.seed} "
                f"--optimiser {config.optimiser} --fitness {config.fitness} --fall-penalty {config.fall_penalty:g} "
                f"--episodes-per-candidate {config.episodes_per_candidate} --finalists {config.finalists} --verify-episodes {config.verify_episodes} "

@@ -1,7 +1,7 @@
 """Live progress of a training run: steps, episodes, steps/s, returns, current theta'.
 
-A rich progress bar on a terminal; plain lines on stderr every ``line_every`` seconds otherwise
-(CI logs, ``nohup``, a pipe), so a long run shows it is alive either way.
+A rich progress bar on a terminal; plain lines on stderr every ``PLAIN_LINE_EVERY_S`` seconds
+otherwise (CI logs, ``nohup``, a pipe), so a long run shows it is alive either way.
 """
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ PLAIN_LINE_EVERY_S = 30.0  # s between plain progress lines (no terminal)
 class TrainProgress:
     """A progress bar with the run's live figures; silent when disabled (tests, no terminal)."""
 
-    def __init__(self, total: int, family: str, names: list[str], enabled: bool = True, line_every: float | None = None):
+    def __init__(self, total: int, family: str, names: list[str], enabled: bool = True):
         self.enabled = enabled
         self.total = total
         self.family = family
         self.plain = enabled and not sys.stderr.isatty()
-        self.line_every = PLAIN_LINE_EVERY_S if line_every is None else line_every
+        self.line_every = PLAIN_LINE_EVERY_S  # read per run: tests set it to 0
         self._last_line = time.perf_counter()
         self.names = names
         self.episodes = 0

@@ -15,9 +15,9 @@ IV-D); while it fails, eqs. 8-9 hold both (k_2 t', the last value). By default (
 0.002; ours, not the paper's; 0 gives the hold) a failing gate lowers A instead, at any time after
 the start delay, full weight included, and A ramps back up once the gate holds again: the paper
 asks that the errors "should always be below a threshold", and a gate that closes at full weight
-foretells most falls (docs/deployment.md has the figures). The ramp rates are the original robot's, per 2 ms tick:
-+0.001, above 20 % of A_set +0.004, above 40 % +0.008; the residual +0.01. We read them as
-fractions of the target (A in the gait's own units differs by gait: metres, radians).
+foretells most falls (docs/deployment.md has the figures). The ramp rates are the original
+robot's, per 2 ms tick: +0.001, above 20 % of A_set +0.004, above 40 % +0.008; the residual +0.01.
+We read them as fractions of the target (A in the gait's own units differs by gait: metres, radians).
 
 A graceful stop (:meth:`DeploymentSchedule.stop`) takes all three weights linearly from where they
 are to zero over ``stop_seconds``, the gait's swing and the residual over its first half, the PD
