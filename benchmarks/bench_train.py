@@ -10,7 +10,10 @@ evaluation profile give the return reached. Loops:
 single_td3 : the landed loop: TD3, one env in the trainer's process, one (256, 256) update per step
              (the baseline of every ratio);
 ppo_2envs  : the quick preset's: SB3 PPO, (128, 128), two envs in subprocesses, rollouts of 2 x 1024;
-td3_2envs  : TD3 with two envs in subprocesses and 0.5 gradient steps per env step (FastTD3's lever).
+td3_2envs  : TD3 with two envs in subprocesses and 0.5 gradient steps per env step (FastTD3's lever);
+ars_2envs  : sb3-contrib's ARS (a linear residual, 2 x 8 candidates an iteration), two envs in
+             subprocesses, each playing a candidate's episode whole (no per-step message);
+ars_2envs_lockstep : the same search stepped through SB3's evaluate_policy, every step a message.
 
 Each gets a step budget in proportion to its expected speed, so each runs for a similar wall time.
 "return per wall-minute" is (final evaluation return - the return of the starting theta' alone on
@@ -33,6 +36,8 @@ LOOPS = {
     "ppo_2envs": ({"agent": "ppo", "n_envs": 2}, 40_000),
     "td3_2envs": ({"agent": "td3", "n_envs": 2, "rl": {"net_arch": (256, 256), "learning_starts": 1000,
                                                         "batch_size": 256, "updates_per_env_step": 0.5}}, 5_000),
+    "ars_2envs": ({"agent": "ars", "n_envs": 2}, 60_000),
+    "ars_2envs_lockstep": ({"agent": "ars", "n_envs": 2, "rl": {"extra": {"whole_episodes": False}}}, 20_000),
 }
 
 

@@ -1,10 +1,11 @@
-"""Agents by name, and TD3's residual penalty (learning/residual_td3.py)."""
+"""Agents by name, TD3's residual penalty (learning/residual_td3.py) and ARS as the trainer drives it."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 from stable_baselines3 import TD3
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from arrl.learning.agents import RLConfig, make_agent
@@ -74,3 +75,79 @@ def test_an_agent_saved_by_sb3_td3_loads_as_plain_td3(tmp_path):
     assert torch.equal(actor_vector(model), actor_vector(reference))  # exactly as SB3's TD3 trains it
     assert torch.equal(torch.nn.utils.parameters_to_vector(model.critic.parameters()),
                        torch.nn.utils.parameters_to_vector(reference.critic.parameters()))
+
+
+class _Recorder(BaseCallback):
+    """Counts what the trainer's callback relies on: steps with their infos, and rollout starts."""
+
+    def __init__(self):
+        super().__init__()
+        self.steps = self.starts = self.episodes = 0
+        self.timesteps_at_start = []
+
+    def _on_rollout_start(self) -> None:
+        self.starts += 1
+        self.timesteps_at_start.append(self.model.num_timesteps)
+
+    def _on_step(self) -> bool:
+        infos = self.locals["infos"]
+        assert len(infos) == 1
+        self.steps += 1
+        self.episodes += "terminal_observation" in infos[0]  # SB3 VecEnvs set it on the last step alone
+        return True
+
+
+def test_ars_is_sb3_contribs_search_and_its_callback_sees_every_counted_step():
+    from sb3_contrib import ARS
+
+    from arrl.learning.residual_ars import ResidualARS
+
+    config = RLConfig(n_delta=2, delta_std=0.05)
+    ours = make_agent("ars", pendulum(), config, seed=3, total_steps=1600)
+    assert isinstance(ours, ResidualARS) and not np.any(ours.policy.parameters_to_vector())  # a zero residual
+    recorder = _Recorder()
+    ours.learn(1600, callback=recorder)  # two iterations of 4 candidates x one 200-step episode
+    # built after ours has learnt: each seeds torch's global generator
+    reference = ARS("LinearPolicy", pendulum(), n_delta=2, n_top=1, delta_std=0.05, learning_rate=0.02, seed=3,
+                    device="cpu")
+    reference.learn(1600)
+    assert np.array_equal(ours.policy.parameters_to_vector(), reference.policy.parameters_to_vector())
+    assert np.any(ours.policy.parameters_to_vector())
+    assert recorder.steps == ours.num_timesteps == 1600 and recorder.episodes == 8
+    assert recorder.starts == 2 and recorder.timesteps_at_start == [0, 800]  # once per iteration, before it plays
+
+
+def test_ars_envs_play_the_policy_the_agent_would():
+    """play_linear, the trainer's envs' way to play a candidate whole, acts as the ARS policy's predict."""
+    import copy
+
+    from arrl.envs.bipedal import BipedalWalkEnv
+    from arrl.learning.vec_env import EpisodeMonitor
+
+    env = EpisodeMonitor(BipedalWalkEnv(gait="rose", max_steps=40, profile="randomised:0.1"))
+    model = make_agent("ars", DummyVecEnv([lambda: env]), RLConfig(n_delta=2), seed=0, total_steps=1000)
+    weights = np.random.default_rng(1).normal(0.0, 0.05, model.policy.parameters_to_vector().shape)
+    model.policy.load_from_vector(weights)
+    env.reset(seed=7)
+    twin = copy.deepcopy(env)
+    [end] = env.play_linear([[weights.reshape(8, -1).astype(np.float32)]], model.action_space.low,
+                            model.action_space.high)
+    obs, _ = twin.reset()
+    while True:
+        action, _ = model.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, info = twin.step(action)
+        if terminated or truncated:
+            break
+    assert end["length"] == info["episode_end"]["length"] and np.any(model.predict(obs)[0])
+    assert end["return"] == pytest.approx(info["episode_end"]["return"], rel=1e-6)
+
+
+def test_ars_settings_resolve_and_refuse_bad_values():
+    assert RLConfig().n_top == 4 and RLConfig(n_delta=3).n_top == 1 and RLConfig(n_delta=8, n_top=8).n_top == 8
+    for bad, match in (({"n_top": 9}, "n_top must be an integer in"), ({"n_top": 0}, "n_top"),
+                       ({"delta_std": 0.0}, "delta_std must be > 0"), ({"n_delta": 0}, "n_delta must be an integer"),
+                       ({"candidate_episodes": 0}, "candidate_episodes")):
+        with pytest.raises(ValueError, match=match):
+            RLConfig(**bad)
+    with pytest.raises(ValueError, match="no residual penalty"):
+        make_agent("ars", pendulum(), RLConfig(residual_penalty=0.3), seed=0, total_steps=100)

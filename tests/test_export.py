@@ -77,6 +77,27 @@ def test_onnx_actor_matches_sb3_predict(exported):
         assert np.abs(onnx_policy(obs) - policy(obs)).max() < 1e-5
 
 
+def test_an_ars_run_exports_its_linear_residual(tmp_path):
+    from arrl.experiments.export import export_run
+    from arrl.experiments.policy import load_best
+    from arrl.learning.config import TrainConfig
+    from arrl.learning.trainer import Trainer
+
+    config = TrainConfig(agent="ars", optimiser="cmaes", gait="rose", steps=240, eval_every=240, checkpoint_every=240,
+                         eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=4,
+                         video_seconds=0, rl={"n_delta": 2, "delta_std": 0.5}, env_kwargs={"max_steps": 60})
+    Trainer(config, tmp_path / "run", show_progress=False).run()
+    manifest = export_run(tmp_path / "run", tmp_path / "export", command="pytest")
+    assert manifest["check"]["max_abs_diff"] < 1e-5
+    _, env, policy = load_best(tmp_path / "run")
+    onnx_policy = load_export(tmp_path / "export").policy
+    observations = np.random.default_rng(0).uniform(env.observation_space.low / 10, env.observation_space.high / 10,
+                                                    (50, 14)).astype(np.float32)
+    actions = np.array([policy(obs) for obs in observations])
+    assert np.abs(actions).max() > 1e-3  # the search moved the residual off zero: the check compares something
+    assert np.abs(np.array([onnx_policy(obs) for obs in observations]) - actions).max() < 1e-5
+
+
 def _copy(export: Path, tmp_path: Path) -> Path:
     target = tmp_path / "export"
     shutil.copytree(export, target)

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -451,7 +452,7 @@ TINY_OVERRIDES = {  # what a test shrinks of a preset: budgets, episode length, 
 
 
 @pytest.mark.parametrize("preset", ["quick", "paper"])
-@pytest.mark.parametrize("agent", ["td3", "sac", "ppo", "none"])
+@pytest.mark.parametrize("agent", ["td3", "sac", "ppo", "ars", "none"])
 @pytest.mark.parametrize("optimiser", ["cmaes", "tbpsa", "bo"])
 def test_every_optimiser_with_every_agent_runs_under_both_presets(tmp_path, preset, agent, optimiser):
     overrides = {**applicable(TINY_OVERRIDES, agent, optimiser), "n_envs": 1, "agent": agent, "optimiser": optimiser}
@@ -562,15 +563,36 @@ def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tm
             deterministic_columns(read(tmp_path / "straight" / name)), name
 
 
+# an ARS iteration: 2 x n_delta candidates of one 60-step episode, 2 at a time (one per env)
+AGENT_LOOPS = {"ppo": {"steps": 480, "every": 160, "rl": {"n_steps": 40, "batch_size": 16}},
+               "ars": {"steps": 1440, "every": 480, "rl": {"n_delta": 2}}}
+
+
+@pytest.mark.parametrize("agent", ["ppo", "ars"])
 @pytest.mark.parametrize("fitness_episodes", ["training", "policy_mean"])
-def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch, fitness_episodes):
-    config = tiny(agent="ppo", optimiser="cmaes", n_envs=2, steps=480, eval_every=160, checkpoint_every=160,
-                  profile="randomised:0.1", fitness_episodes=fitness_episodes, rl={"n_steps": 40, "batch_size": 16})
+def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch, fitness_episodes, agent):
+    loop = AGENT_LOOPS[agent]
+    config = tiny(agent=agent, optimiser="cmaes", n_envs=2, steps=loop["steps"], eval_every=loop["every"],
+                  checkpoint_every=loop["every"], profile="randomised:0.1", fitness_episodes=fitness_episodes,
+                  rl=loop["rl"])
     Trainer(config, tmp_path / "straight", show_progress=False).run()
     _stopped_after_checkpoints(config, tmp_path / "killed", monkeypatch)
     Trainer(config, tmp_path / "killed", resume=True, show_progress=False).run()
     for name in ("episodes.csv", "evals.csv", "optimiser.csv"):
         assert deterministic_columns(read(tmp_path / "killed" / name)) == \
+            deterministic_columns(read(tmp_path / "straight" / name)), name
+
+
+@pytest.mark.parametrize("agent", ["ppo", "ars"])
+def test_a_run_extended_by_a_resume_continues_as_one_run_of_the_longer_budget(tmp_path, agent):
+    loop = AGENT_LOOPS[agent]
+    config = tiny(agent=agent, optimiser="cmaes", n_envs=2, steps=2 * loop["steps"], eval_every=loop["every"],
+                  checkpoint_every=loop["every"], rl=loop["rl"])
+    Trainer(config, tmp_path / "straight", show_progress=False).run()
+    Trainer(replace(config, steps=loop["steps"]), tmp_path / "extended", show_progress=False).run()
+    Trainer(config, tmp_path / "extended", resume=True, show_progress=False).run()
+    for name in ("episodes.csv", "evals.csv", "optimiser.csv"):  # the first run's last evaluation is not repeated
+        assert deterministic_columns(read(tmp_path / "extended" / name)) == \
             deterministic_columns(read(tmp_path / "straight" / name)), name
 
 

@@ -14,16 +14,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
-AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC", "ppo": "stable_baselines3:PPO"}
-# the original's learning rates (TD3, SAC) and SB3's PPO default
-DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4, "ppo": 3e-4}
+AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC", "ppo": "stable_baselines3:PPO",
+          "ars": "arrl.learning.residual_ars:ResidualARS"}
+# the original's learning rates (TD3, SAC), SB3's PPO default and sb3-contrib's ARS default
+DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4, "ppo": 3e-4, "ars": 0.02}
 
 
 @dataclass
 class RLConfig:
     """RL hyperparameters; the off-policy defaults are the original's (tf2rl TD3 and SAC)."""
 
-    learning_rate: float | None = None  # None: 1e-3 for TD3, 3e-4 for SAC and PPO
+    learning_rate: float | None = None  # None: 1e-3 for TD3, 3e-4 for SAC and PPO, 0.02 for ARS
     batch_size: int = 256
     buffer_size: int = 1_000_000  # capped at the run's total steps
     gamma: float = 0.99
@@ -50,12 +51,20 @@ class RLConfig:
     clip_range: float = 0.2
     ent_coef: float = 0.0
     log_std_init: float = -1.5  # initial log-std of the Gaussian policy: a small exploring residual (std 0.22)
+    # random search (ARS): a linear policy (Mania et al. 2018; net_arch unused), each of its 2 x n_delta
+    # perturbed copies played for candidate_episodes episodes with its mean action, no action noise
+    n_delta: int = 8  # ARS: random directions per iteration
+    # ARS: directions kept for the step; None: the better half, n_delta // 2 (Mania et al.'s b < N), resolved
+    # so in config.json. The quick preset's figures with --agent ars were measured with 4 of 8
+    n_top: int | None = None
+    delta_std: float = 0.03  # ARS: std of a weight perturbation
+    candidate_episodes: int = 1  # ARS: episodes per candidate (the training envs play different candidates side by side)
     torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
     extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
 
     def __post_init__(self):
         for name in ("batch_size", "buffer_size", "train_freq", "gradient_steps", "policy_delay", "n_steps", "n_epochs",
-                     "torch_threads"):
+                     "torch_threads", "n_delta", "candidate_episodes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"rl.{name} must be an integer >= 1, got {value!r}")
@@ -69,6 +78,12 @@ class RLConfig:
                      "clip_range", "ent_coef"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"rl.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.n_top is None:
+            self.n_top = max(1, self.n_delta // 2)
+        if isinstance(self.n_top, bool) or not isinstance(self.n_top, int) or not 1 <= self.n_top <= self.n_delta:
+            raise ValueError(f"rl.n_top must be an integer in [1, n_delta = {self.n_delta}], got {self.n_top!r}")
+        if not self.delta_std > 0:
+            raise ValueError(f"rl.delta_std must be > 0, got {self.delta_std!r}")
         if self.learning_rate is not None and not self.learning_rate > 0:
             raise ValueError(f"rl.learning_rate must be > 0, got {self.learning_rate!r}")
         if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
@@ -95,13 +110,22 @@ def is_on_policy(cls) -> bool:
     return issubclass(cls, OnPolicyAlgorithm)
 
 
+def is_random_search(cls) -> bool:
+    """sb3-contrib's ARS and its subclasses: neither on- nor off-policy, no gradient of a loss."""
+    from sb3_contrib import ARS
+
+    return issubclass(cls, ARS)
+
+
 def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, verbose: int = 0):
     """A fresh agent on ``env`` (a VecEnv) with the config's hyperparameters."""
     import torch
 
     cls = resolve_agent_class(name)
     torch.set_num_threads(config.torch_threads)
-    if is_on_policy(cls):
+    if is_random_search(cls):
+        model = _make_random_search(cls, name, env, config, seed, verbose)
+    elif is_on_policy(cls):
         model = _make_on_policy(cls, name, env, config, seed, verbose)
     else:
         model = _make_off_policy(cls, name, env, config, seed, total_steps, verbose)
@@ -122,6 +146,19 @@ def _make_on_policy(cls, name, env, config: RLConfig, seed: int, verbose: int):
     )
     kwargs.update(config.extra)
     return cls("MlpPolicy", env, **kwargs)
+
+
+def _make_random_search(cls, name, env, config: RLConfig, seed: int, verbose: int):
+    if config.residual_penalty:
+        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
+    kwargs = dict(
+        n_delta=config.n_delta, n_top=config.n_top, learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE["ars"],
+        delta_std=config.delta_std, zero_policy=config.zero_init_residual,
+        n_eval_episodes=config.candidate_episodes,
+        seed=seed, verbose=verbose, device="cpu",
+    )
+    kwargs.update(config.extra)
+    return cls("LinearPolicy", env, **kwargs)
 
 
 def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: int, verbose: int):
@@ -167,11 +204,13 @@ def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: i
 
 
 def actor_parameters(model) -> list:
-    """The parameters that shape the action: the actor (off-policy), or PPO's policy branch."""
+    """The parameters that shape the action: the actor (off-policy), PPO's policy branch, or ARS's policy."""
     actor = getattr(model, "actor", None)
     if actor is not None:
         return list(actor.parameters())
     policy = model.policy
+    if not hasattr(policy, "mlp_extractor"):  # ARS: the policy is the action layer alone
+        return list(policy.parameters())
     params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
     log_std = getattr(policy, "log_std", None)
     return params + ([log_std] if log_std is not None else [])
@@ -202,7 +241,8 @@ def zero_actor_output(model) -> bool:
     layers = [m for m in mu.modules() if isinstance(m, torch.nn.Linear)]
     with torch.no_grad():
         layers[-1].weight.zero_()
-        layers[-1].bias.zero_()
+        if layers[-1].bias is not None:  # ARS's linear policy has none
+            layers[-1].bias.zero_()
     target = getattr(model, "actor_target", None)
     if target is not None:
         target.load_state_dict(actor.state_dict())

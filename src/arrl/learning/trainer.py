@@ -380,7 +380,8 @@ class Trainer:
         """Evaluate and checkpoint when the main phase passed their next step."""
         c, counters = self.config, self.counters
         if counters.main_steps >= counters.next_eval:
-            self.evaluate()
+            if counters.last_eval_step != counters.main_steps:  # a run extended by a resume ended on one
+                self.evaluate()
             while counters.next_eval <= counters.main_steps:
                 counters.next_eval += c.eval_every
         if counters.main_steps >= counters.next_checkpoint or self._minutes_due():

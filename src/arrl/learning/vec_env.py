@@ -27,6 +27,7 @@ class EpisodeMonitor(gym.Wrapper):
         self._length = 0
         self._theta = np.asarray(env.unwrapped.theta, float)
         self._fresh = False  # reset, not stepped yet
+        self.worker_index = 0  # this env's index in its VecEnv (set by the one who hands out play_linear's jobs)
 
     def set_theta(self, theta) -> None:
         """theta' from the next episode on, or for the episode just reset if it has not stepped yet."""
@@ -53,6 +54,23 @@ class EpisodeMonitor(gym.Wrapper):
             info["episode_end"] = {"return": self._return, "length": self._length, "terminated": bool(terminated),
                                    "distance": float(info.get("distance", np.nan)), "theta": self._theta.tolist()}
         return obs, reward, terminated, truncated, info
+
+    def play_linear(self, jobs, low, high) -> list[dict]:
+        """Whole episodes of linear policies a = clip(W s, low, high), each from a fresh reset.
+
+        ``jobs[self.worker_index]`` lists this env's (n_action, n_obs) matrices W, played one after
+        another; returns each episode's ``episode_end`` record. A random search plays all its
+        candidates this way: each env runs its share without waiting for the others' steps.
+        """
+        ends = []
+        for weights in jobs[self.worker_index]:
+            obs, _ = self.reset()
+            while True:
+                obs, _, terminated, truncated, info = self.step(np.clip(weights @ obs, low, high))
+                if terminated or truncated:
+                    break
+            ends.append(info["episode_end"])
+        return ends
 
     def snapshot(self) -> bytes:
         return pickle.dumps(self)
