@@ -13,6 +13,8 @@ What differs from sb3-contrib's loop (the search itself, its directions, steps a
 - on envs that offer :meth:`~arrl.learning.vec_env.EpisodeMonitor.play_linear` (the trainer's),
   each env plays a candidate's episode whole, in its own process, instead of every step going
   through the learner's process (SB3's ``evaluate_policy``): one message per episode, not per step;
+  and a direction's + and - candidates play back to back, so a theta' the optimiser hands the envs
+  between episodes does not split a pair;
 - the callback sees each episode's steps in ``locals["infos"]``, as SB3's own loops give them, so
   the trainer books finished episodes (sb3-contrib's loop passes no locals).
 """
