@@ -121,10 +121,14 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
     """A fresh agent on ``env`` (a VecEnv) with the config's hyperparameters."""
     import torch
 
+    from arrl.learning.residual_td3 import ResidualTD3
+
     cls = resolve_agent_class(name)
+    if config.residual_penalty and not issubclass(cls, ResidualTD3):
+        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
     torch.set_num_threads(config.torch_threads)
     if is_random_search(cls):
-        model = _make_random_search(cls, name, env, config, seed, verbose)
+        model = _make_random_search(cls, env, config, seed, verbose)
     elif is_on_policy(cls):
         model = _make_on_policy(cls, name, env, config, seed, verbose)
     else:
@@ -135,8 +139,6 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
 
 
 def _make_on_policy(cls, name, env, config: RLConfig, seed: int, verbose: int):
-    if config.residual_penalty:
-        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
     kwargs = dict(
         learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE.get(name, 3e-4),
         n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs, gamma=config.gamma,
@@ -148,9 +150,7 @@ def _make_on_policy(cls, name, env, config: RLConfig, seed: int, verbose: int):
     return cls("MlpPolicy", env, **kwargs)
 
 
-def _make_random_search(cls, name, env, config: RLConfig, seed: int, verbose: int):
-    if config.residual_penalty:
-        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
+def _make_random_search(cls, env, config: RLConfig, seed: int, verbose: int):
     kwargs = dict(
         n_delta=config.n_delta, n_top=config.n_top, learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE["ars"],
         delta_std=config.delta_std, zero_policy=config.zero_init_residual,
@@ -163,8 +163,6 @@ def _make_random_search(cls, name, env, config: RLConfig, seed: int, verbose: in
 
 def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: int, verbose: int):
     from stable_baselines3 import SAC, TD3
-
-    from arrl.learning.residual_td3 import ResidualTD3
 
     gradient_steps = config.gradient_steps
     if config.updates_per_env_step is not None:
@@ -184,8 +182,6 @@ def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: i
         device="cpu",
     )
     if config.residual_penalty:
-        if not issubclass(cls, ResidualTD3):
-            raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
         kwargs["residual_penalty"] = config.residual_penalty
     if issubclass(cls, TD3):
         from stable_baselines3.common.noise import NormalActionNoise
