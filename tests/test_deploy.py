@@ -14,7 +14,7 @@ from arrl.robot.interface import RobotReading
 from arrl.deploy.sim import SimulatedRobot
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S
 
-from test_export import exported  # noqa: F401  (the session's tiny run and its export)
+from test_export import ROSE, exported  # noqa: F401  (the session's tiny run and its export)
 
 NO_TIME_LIMIT = SafetyConfig(time_limit_s=None)
 # the original robot's 200 ticks (short tests) and eqs. 8-9's hold: what training's progressive starts run
@@ -28,7 +28,7 @@ def _env_episode(run, profile, seed, steps=1000):
     from arrl.learning.trainer import make_env
 
     config, _, policy = load_best(run)
-    env = make_env(replace(config, env_kwargs={"max_steps": steps}), profile)
+    env = make_env(replace(config, env_kwargs={**config.env_kwargs.to_dict(), "max_steps": steps}), profile)
     env.set_theta(json.loads((run / "best" / "theta.json").read_text())["theta"])
     actions = []
     result = env_episode(env, lambda obs: actions.append(np.asarray(policy(obs), float)) or actions[-1], seed=seed)
@@ -367,3 +367,33 @@ def test_progressive_starts_in_training_take_the_deployments_start_delay():
     for bad in (-0.1, 21.0, float("nan")):
         with pytest.raises(ValueError, match="progressive_start_delay_s"):
             BipedalWalkEnv(gait="rose", progressive_starts=1.0, progressive_start_delay_s=bad)
+
+
+def test_the_quick_presets_clock_and_reward_weights_reach_the_runtime(tmp_path):
+    """A run with the quick preset's env options (the gait clock observed, eq. 3's distance term
+    weighted 2): its export observes the clock and scores with that reward, so the runtime driven
+    by the run's own policy replays the training env's episode (actions and return)."""
+    from arrl.experiments.export import export_run
+    from arrl.learning.config import PRESETS, TrainConfig
+    from arrl.learning.trainer import Trainer
+
+    env_kwargs = {k: PRESETS["quick"]["env_kwargs"][k] for k in ("observe_gait_state", "distance_weight")}
+    assert env_kwargs == {"observe_gait_state": True, "distance_weight": 2.0}  # what this test stands for
+    config = TrainConfig(agent="ars", optimiser="cmaes", gait="rose", steps=240, eval_every=240, checkpoint_every=240,
+                         eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=4,
+                         video_seconds=0, rl={"n_delta": 2, "delta_std": 0.5},
+                         env_kwargs={"max_steps": 60, **env_kwargs})
+    run = tmp_path / "run"
+    Trainer(config, run, show_progress=False).run()
+    best = json.loads((run / "best" / "theta.json").read_text())
+    (run / "best" / "theta.json").write_text(json.dumps({**best, "theta": ROSE}))  # a walk, not a fall: the
+    # runtime's graceful stop at 0.5 rad would end a falling episode otherwise than training's env does
+    export_run(run, tmp_path / "export", command="pytest")
+    spec = load_export(tmp_path / "export").spec
+    assert len(spec.observation_names) == 20
+    policy, env_actions, env_result = _env_episode(run, "nominal", seed=4, steps=300)
+    assert np.abs(env_actions).max() > 1e-3  # the residual is not zero: the clock's columns count
+    replay, infos, _ = _runtime_episode(spec, policy, "nominal", seed=4, steps=300)
+    assert env_result["steps"] == replay["steps"] == 300
+    assert np.abs(np.array([i.action for _, i in infos]) - env_actions).max() < 1e-5
+    assert abs(replay["return"] - env_result["return"]) < 1e-6

@@ -18,7 +18,7 @@ ROSE = json.loads((Path(__file__).parents[1] / "assets" / "theta" / "rose.json")
 
 @functools.lru_cache(maxsize=None)
 def tiny_run(root: str, zero_init: bool = True) -> Path:
-    """A quick-preset-shaped run (PPO + CMA, Rose, additive) at a tiny budget, whose best theta' is
+    """A PPO + CMA run (Rose, additive; the quick preset before ARS) at a tiny budget, whose best theta' is
     the shipped Rose theta' (it walks 20 s), exported once per session into root/export."""
     from arrl.learning.config import TrainConfig
     from arrl.learning.trainer import Trainer

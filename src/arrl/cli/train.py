@@ -18,7 +18,7 @@ from arrl.cli.common import CliError, add_progressive_options, bounded, emit, pr
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train", help=f"train ARRL / pure RL / pure black-box (no arguments: the {DEFAULT_PRESET} preset)",
-        description=f"Without arguments: the {DEFAULT_PRESET} preset (ARRL, PPO + CMA, Rose, additive residual, "
+        description=f"Without arguments: the {DEFAULT_PRESET} preset (ARRL, ARS + CMA, Rose, additive residual, "
                     "trained on randomised:0.1; about 30 min on 2 cores). A preset's values that do not apply to "
                     "the chosen family (--agent none, --optimiser none) are left out; a --config value the "
                     "family contradicts is refused.",

@@ -297,16 +297,20 @@ PRESETS = {
     #    first step (the fast Rose gaits lie on a narrow ridge of omega and A). On the randomised
     #    robot the same search settles on standing still, which never falls. Its 5 best run from
     #    every reset; the agent starts from the best that never fell.
-    # 2. ARRL on the randomised robot: SB3 PPO (about 9x TD3's env steps/s here) over 2 envs in
-    #    subprocesses, the paper's additive residual, a zero-initialised action layer and an initial
-    #    log-std of -1.5. For its first 800 episodes theta' holds the warm start's choice: a residual
-    #    learns while the gait under it stands still (residual policy learning's fixed base), and the
-    #    wider noise finds the corrections the randomised floor needs. With log-std -3 and the CMA
-    #    moving theta' from the 20th episode on, the residual added little (README, "Training").
+    # 2. ARRL on the randomised robot: sb3-contrib's ARS, a linear residual searched in its weights
+    #    (no noise in any step's joint targets: the fast gaits fall under PPO's action noise) over
+    #    2 envs in subprocesses, each playing a candidate's episode whole, the paper's additive
+    #    residual, a zero-initialised policy. The policy sees the gait clock (sin, cos of the cycle
+    #    phase), so a linear residual can shape each stride, and eq. 3's distance term counts
+    #    twice: the gait is at the paper's bounds of dx and omega, and the residual is what can walk
+    #    faster. With PPO, or ARS without clock and weight, no seed walked 1.5 m on nominal
+    #    (README, "Training"). For its first 800 episodes theta' holds the warm start's choice (a
+    #    residual learns while the gait under it stands still: residual policy learning's fixed base).
     #    Then the same CMA continues with H = 3, told only returns of episodes that ran with its
     #    candidate. The integrated form turns any noise into a random walk of the hind offsets.
+    #    PPO's settings stay for --agent ppo (the preset's agent until 2026-12-19).
     "quick": {
-        "agent": "ppo",
+        "agent": "ars",
         "optimiser": "cmaes",
         "gait": "rose",
         "residual_form": "additive",
@@ -330,7 +334,7 @@ PRESETS = {
         #    Measured on the preset before its hold, seed 0 on low_friction: 7/10 falls directly and
         #    10/10 progressively without them, 0/10 and 0/10 with them; seeds 1 and 2 still fell
         #    there (README, three seeds).
-        "env_kwargs": {"progressive_starts": 0.5},
+        "env_kwargs": {"progressive_starts": 0.5, "observe_gait_state": True, "distance_weight": 2.0},
     },
 }
 
