@@ -14,7 +14,7 @@ from arrl.robot.interface import RobotReading
 from arrl.deploy.sim import SimulatedRobot
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S
 
-from test_export import ROSE, exported  # noqa: F401  (the session's tiny run and its export)
+from test_export import ROSE, exported, tiny_ars_run  # noqa: F401  (the session's tiny run and its export)
 
 NO_TIME_LIMIT = SafetyConfig(time_limit_s=None)
 # the original robot's 200 ticks (short tests) and eqs. 8-9's hold: what training's progressive starts run
@@ -374,17 +374,11 @@ def test_the_quick_presets_clock_and_reward_weights_reach_the_runtime(tmp_path):
     weighted 2): its export observes the clock and scores with that reward, so the runtime driven
     by the run's own policy replays the training env's episode (actions and return)."""
     from arrl.experiments.export import export_run
-    from arrl.learning.config import PRESETS, TrainConfig
-    from arrl.learning.trainer import Trainer
+    from arrl.learning.config import PRESETS
 
     env_kwargs = {k: PRESETS["quick"]["env_kwargs"][k] for k in ("observe_gait_state", "distance_weight")}
     assert env_kwargs == {"observe_gait_state": True, "distance_weight": 2.0}  # what this test stands for
-    config = TrainConfig(agent="ars", optimiser="cmaes", gait="rose", steps=240, eval_every=240, checkpoint_every=240,
-                         eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=4,
-                         video_seconds=0, rl={"n_delta": 2, "delta_std": 0.5},
-                         env_kwargs={"max_steps": 60, **env_kwargs})
-    run = tmp_path / "run"
-    Trainer(config, run, show_progress=False).run()
+    run = tiny_ars_run(tmp_path / "run", **env_kwargs)
     best = json.loads((run / "best" / "theta.json").read_text())
     (run / "best" / "theta.json").write_text(json.dumps({**best, "theta": ROSE}))  # a walk, not a fall: the
     # runtime's graceful stop at 0.5 rad would end a falling episode otherwise than training's env does

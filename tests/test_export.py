@@ -77,16 +77,23 @@ def test_onnx_actor_matches_sb3_predict(exported):
         assert np.abs(onnx_policy(obs) - policy(obs)).max() < 1e-5
 
 
-def test_an_ars_run_exports_its_linear_residual(tmp_path):
-    from arrl.experiments.export import export_run
-    from arrl.experiments.policy import load_best
+def tiny_ars_run(run: Path, **env_kwargs) -> Path:
+    """An ARS + CMA run (Rose, additive) at a tiny budget, wide enough a search to move the residual off zero."""
     from arrl.learning.config import TrainConfig
     from arrl.learning.trainer import Trainer
 
     config = TrainConfig(agent="ars", optimiser="cmaes", gait="rose", steps=240, eval_every=240, checkpoint_every=240,
                          eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=4,
-                         video_seconds=0, rl={"n_delta": 2, "delta_std": 0.5}, env_kwargs={"max_steps": 60})
-    Trainer(config, tmp_path / "run", show_progress=False).run()
+                         video_seconds=0, rl={"n_delta": 2, "delta_std": 0.5}, env_kwargs={"max_steps": 60, **env_kwargs})
+    Trainer(config, run, show_progress=False).run()
+    return run
+
+
+def test_an_ars_run_exports_its_linear_residual(tmp_path):
+    from arrl.experiments.export import export_run
+    from arrl.experiments.policy import load_best
+
+    tiny_ars_run(tmp_path / "run")
     manifest = export_run(tmp_path / "run", tmp_path / "export", command="pytest")
     assert manifest["check"]["max_abs_diff"] < 1e-5
     _, env, policy = load_best(tmp_path / "run")
