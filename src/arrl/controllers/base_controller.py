@@ -198,11 +198,22 @@ class BaseController:
         self._theta = as_theta(mid_theta(self.gait) if theta is None else theta, self.gait)
         self._hind_low, self._hind_high = self._low[HIND_INDEX], self._high[HIND_INDEX]
         self._hind_stance = np.array([self.geometry.hip, self.geometry.knee, self.geometry.hip, self.geometry.knee])
-        self._row = np.zeros(len(JOINT_NAMES))  # hind abductions hold 0
-        self._row[HIND_INDEX] = self._hind_stance  # in range; the gait overwrites them in the targets
+        # the targets' constant part (hind abductions hold 0, the gait overwrites the hind
+        # hips and knees), and whether it alone already reaches a range
+        self._row = np.zeros(len(JOINT_NAMES))
+        self._row[HIND_INDEX] = self._hind_stance
+        constant = np.setdiff1d(np.arange(len(JOINT_NAMES)), np.concatenate([FRONT_INDEX, FRONT_KNEE_INDEX]))
+        self._constant_hit = bool((self._row[constant] <= self._low[constant]).any()
+                                  or (self._row[constant] >= self._high[constant]).any())
+        np.minimum(np.maximum(self._row, self._low, out=self._row), self._high, out=self._row)
+        # the front legs' per-step arithmetic runs on Python floats (same IEEE results as NumPy's
+        # element-wise ops on four numbers, a tenth of the cost): rest, bounds, mirrored signs
+        self._front_rest_f = self._front_rest.tolist()
+        self._front_low_f, self._front_high_f = self._low[FRONT_INDEX].tolist(), self._high[FRONT_INDEX].tolist()
+        self._knee_low_f, self._knee_high_f = self._low[FRONT_KNEE_INDEX].tolist(), self._high[FRONT_KNEE_INDEX].tolist()
         self._gains = tuple(float(v) for v in self._theta[2:6])  # Kpp, Kdp, Kpy, Kdy
         self.pitch_ref = 0.0
-        self._front_offset = np.zeros(4)
+        self._front_offset = [0.0] * 4
         self.limit_hit = False
 
     # --- parameters ------------------------------------------------------------------
@@ -238,19 +249,24 @@ class BaseController:
     def reset(self, pitch_ref: float) -> None:
         """Start balancing around ``pitch_ref`` (pitch when the stand-up ended); a fresh gait cycle."""
         self.pitch_ref = float(pitch_ref)
-        self._front_offset[:] = 0.0
+        self._front_offset = [0.0] * 4
         self.limit_hit = False
         if self._gait:
             self._gait.reset(gait_shape(self.gait, self._theta))
 
     def balance_increments(self, rpy, omega_world) -> np.ndarray:
         """PD balance increments (FR_abad, FL_abad, FR_hip, FL_hip), rad, for one policy step (eqs. 4-5)."""
+        return np.array(self._balance_increments(rpy, omega_world))
+
+    def _balance_increments(self, rpy, omega_world) -> list[float]:
         _, pitch_rate, yaw_rate = rpy_rates_scalar(omega_world, rpy)
         kpp, kdp, kpy, kdy = self._gains
-        lean, lean_rate = self.pitch_ref - rpy[1], -pitch_rate  # e_pitch: positive leaning forward
+        pitch, yaw = float(rpy[1]), float(rpy[2])
+        lean, lean_rate = self.pitch_ref - pitch, -pitch_rate  # e_pitch: positive leaning forward
         u_hip = -(kpp * lean + kdp * lean_rate)
-        u_abd = -(kpy * rpy[2] + kdy * yaw_rate)
-        return np.array([self._abd_sign[0] * u_abd, self._abd_sign[1] * u_abd, u_hip, u_hip])
+        u_abd = -(kpy * yaw + kdy * yaw_rate)
+        sign_r, sign_l = self._abd_sign.tolist()
+        return [sign_r * u_abd, sign_l * u_abd, u_hip, u_hip]
 
     def step(self, state, n_ticks: int, front_residual=None, hind_offset=None, front_target=None) -> np.ndarray:
         """Joint targets (n_ticks, 12) for the next policy step; sets :attr:`limit_hit`.
@@ -263,28 +279,33 @@ class BaseController:
             front_target: (4,) rad added to this step's front targets only (the additive residual):
                 unlike ``front_residual`` it does not enter the front reference the next step builds on.
         """
-        increment = self.balance_increments(state.rpy, state.omega_world)
+        increment = self._balance_increments(state.rpy, state.omega_world)
         if front_residual is not None:
-            increment += front_residual
+            increment = [u + r for u, r in zip(increment, np.asarray(front_residual, float).tolist())]
         if self.config.front_reference == "measured":
-            front = state.q[FRONT_INDEX] + increment
+            front = [q + u for q, u in zip(state.q[FRONT_INDEX].tolist(), increment)]
         else:
-            limit = self.config.front_offset_limit
-            offset = self.config.front_leak * self._front_offset + increment
-            front = self._front_rest + np.minimum(np.maximum(offset, -limit), limit)
+            limit, leak = self.config.front_offset_limit, self.config.front_leak
+            front = [rest + min(max(leak * offset + u, -limit), limit)  # x first: NaN propagates as in NumPy
+                     for rest, offset, u in zip(self._front_rest_f, self._front_offset, increment)]
         reference = front
         if front_target is not None:
-            front = front + front_target
+            front = [f + t for f, t in zip(front, np.asarray(front_target, float).tolist())]
+        # front knees follow the front hips (the original's piecewise-linear law)
+        knees = [_KNEE_SLOPE_UPPER * hip if hip > _KNEE_BREAK_HIP else _KNEE_SLOPE_LOWER * hip + _KNEE_OFFSET_LOWER
+                 for hip in front[2:]]
+        hit = self._constant_hit or _reaches(front, self._front_low_f, self._front_high_f) \
+            or _reaches(knees, self._knee_low_f, self._knee_high_f)
+        front = _clipped(front, self._front_low_f, self._front_high_f)
+        knees = _clipped(knees, self._knee_low_f, self._knee_high_f)
+        # what the next step builds on: what was sent, or with the additive residual the reference
+        # without this step's residual, bounded like the targets
+        bounded = front if front_target is None else _clipped(reference, self._front_low_f, self._front_high_f)
+        self._front_offset = [b - rest for b, rest in zip(bounded, self._front_rest_f)]
         # front legs and hind abductions: one row for the whole step
         row = self._row
         row[FRONT_INDEX] = front
-        row[FRONT_KNEE_INDEX] = front_knee_from_hip(front[2:])
-        hit = bool((row <= self._low).any() or (row >= self._high).any())
-        np.minimum(np.maximum(row, self._low, out=row), self._high, out=row)
-        if front_target is None:
-            self._front_offset = row[FRONT_INDEX] - self._front_rest  # what was sent is what the next step builds on
-        else:  # the reference without this step's additive residual, bounded like the targets
-            self._front_offset = np.clip(reference, self._low[FRONT_INDEX], self._high[FRONT_INDEX]) - self._front_rest
+        row[FRONT_KNEE_INDEX] = knees
         # hind hips and knees: the gait, tick by tick
         hind = self._gait.targets(n_ticks) if self._gait else self._hind_stance
         if hind_offset is not None:
@@ -295,3 +316,13 @@ class BaseController:
         targets[:, HIND_INDEX] = np.minimum(np.maximum(hind, self._hind_low), self._hind_high)
         self.limit_hit = hit
         return targets
+
+
+def _reaches(values: list[float], low: list[float], high: list[float]) -> bool:
+    """Any value at or past its bound (NaN reaches none, as NumPy's comparisons)."""
+    return any(v <= lo or v >= hi for v, lo, hi in zip(values, low, high))
+
+
+def _clipped(values: list[float], low: list[float], high: list[float]) -> list[float]:
+    """np.minimum(np.maximum(values, low), high) on floats (NaN stays NaN)."""
+    return [min(max(v, lo), hi) for v, lo, hi in zip(values, low, high)]

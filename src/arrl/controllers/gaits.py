@@ -223,12 +223,14 @@ class GaitGenerator:
 
     def _start_cycle(self, shape: GaitShape) -> None:
         shape = GaitShape(shape.amplitude, max(shape.omega, self.omega_min), shape.dx)
-        half = shape.half_period
-        ticks = max(1, math.ceil(2 * half / self.dt - 1e-9))
-        tau = np.arange(ticks) * self.dt
-        right = leg_joint_targets(self.gait, tau, shape, self.geometry)
-        left = leg_joint_targets(self.gait, np.mod(tau + half, 2 * half), shape, self.geometry)
-        self._table = np.column_stack([right[0], right[1], left[0], left[1]])
+        if shape != self.shape:  # a cycle of the same shape replays the same table (read-only)
+            half = shape.half_period
+            ticks = max(1, math.ceil(2 * half / self.dt - 1e-9))
+            tau = np.arange(ticks) * self.dt
+            right = leg_joint_targets(self.gait, tau, shape, self.geometry)
+            left = leg_joint_targets(self.gait, np.mod(tau + half, 2 * half), shape, self.geometry)
+            self._table = np.column_stack([right[0], right[1], left[0], left[1]])
+            self._table.flags.writeable = False
         self._cursor = 0
         self.shape = shape
 

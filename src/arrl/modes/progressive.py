@@ -32,7 +32,6 @@ come to rest), and the robot ends on the stance targets.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -91,6 +90,30 @@ class Weights:
         return self.amplitude, self.residual, self.pd
 
 
+class _Window:
+    """The last ``size`` values, oldest first, in one array: a running mean over a ring without
+    building an array from a deque every step (the same values in the same order: the same mean)."""
+
+    def __init__(self, size: int):
+        self._values = np.zeros(size)
+        self._n = 0
+
+    def clear(self) -> None:
+        self._n = 0
+
+    def append(self, value: float) -> None:
+        values = self._values
+        if self._n < len(values):
+            values[self._n] = value
+            self._n += 1
+        else:
+            values[:-1] = values[1:]
+            values[-1] = value
+
+    def mean(self) -> float:
+        return float(self._values[: self._n].mean()) if self._n else float("nan")
+
+
 class DeploymentSchedule:
     """Weights of one deployment, one :meth:`update` per control step.
 
@@ -107,8 +130,8 @@ class DeploymentSchedule:
         self.step_s = step_s
         self.stop_steps = max(1, int(round(stop_seconds / step_s)))
         window = 1 if progressive is None else max(1, int(round(progressive.gate_window_s / step_s)))
-        self._errors: deque = deque(maxlen=window)
-        self._rates: deque = deque(maxlen=window)
+        self._errors = _Window(window)
+        self._rates = _Window(window)
         self.reset()
 
     def reset(self) -> None:
@@ -159,8 +182,7 @@ class DeploymentSchedule:
 
     def _ramp(self, c: ProgressiveConfig) -> None:
         ticks = self.step_s / c.tick_s
-        self.gate_open = (np.mean(self._errors) < c.pitch_error_threshold
-                          and np.mean(self._rates) < c.pitch_rate_threshold)
+        self.gate_open = self._errors.mean() < c.pitch_error_threshold and self._rates.mean() < c.pitch_rate_threshold
         if self.steps * self.step_s < c.start_delay_s - 1e-9:
             return
         w = self.weights

@@ -101,6 +101,8 @@ class WalkController:
         self.step_s = self.ticks_per_step * dt
         self.kp = np.full(12, float(kp))
         self.kd = np.full(12, float(kd))
+        self._zeros = np.zeros(12)  # qd_des and tau_ff of position mode (read-only)
+        self._zeros.flags.writeable = False
         self.observe_gait_state = observe_gait_state
         self._obs_low = np.asarray(observation_low, np.float32)
         self._obs_high = np.asarray(observation_high, np.float32)
@@ -175,8 +177,8 @@ class WalkController:
             gait = self.base.gait_generator
             phase = 2 * np.pi * gait.tick_in_cycle / max(gait.cycle_ticks, 1) if gait is not None else 0.0
             parts += [self._hind_offset, [np.sin(phase), np.cos(phase)]]
-        obs = np.concatenate(parts).astype(np.float32)
-        if not np.isfinite(obs).all():
+        obs = np.concatenate(parts, dtype=np.float32)
+        if not np.isfinite(obs.sum()):  # a NaN or inf anywhere makes the sum non-finite (one pass, not two)
             obs = np.nan_to_num(obs, nan=0.0)
         return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
 
@@ -191,8 +193,10 @@ class WalkController:
             _, pitch_rate, _ = rpy_rates_scalar(reading.omega_world, reading.rpy)
             weights = self.weights = schedule.update(e_pitch, -pitch_rate)
         a = self._action
-        a[:] = 0.0
-        a[: np.size(action)] = np.asarray(action, float).reshape(-1)
+        action = np.asarray(action, float).reshape(-1)
+        if action.size < N_ACTION:  # hind_hips_only: the hind knees get no residual
+            a[:] = 0.0
+        a[: action.size] = action
         np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
         self.executed_action = a * weights.residual if weights.residual != 1.0 else a.copy()
         self.targets = self._base_targets(reading, self.executed_action, weights)
@@ -200,7 +204,7 @@ class WalkController:
 
     def command(self, targets: np.ndarray) -> LegCommand:
         """Targets as the leg-controller command of position mode."""
-        return LegCommand(targets, self.kp, self.kd)
+        return LegCommand(targets, self.kp, self.kd, self._zeros, self._zeros)
 
     def _base_targets(self, reading, a: np.ndarray, weights) -> np.ndarray:
         base = self.base

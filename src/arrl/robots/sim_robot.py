@@ -51,10 +51,11 @@ class SimRobot:
         self.profile = get_profile(profile) if isinstance(profile, str) else profile
         self._n_bodies = self.sim.model.nbody - 1  # robot bodies, the world excluded
         self._perturber = ModelPerturber(self.sim.model)
-        self.draw: ProfileDraw = ProfileDraw.identity(self._n_bodies)
         self._noise_rng = np.random.default_rng(0)
         self._queue: deque = deque()
         self._commanded_gains: tuple[np.ndarray, np.ndarray] | None = None
+        self._commanded_bytes: tuple[bytes, bytes] | None = None  # the gains above, to compare a command's fast
+        self._set_draw(ProfileDraw.identity(self._n_bodies))
 
     @property
     def params(self) -> RobotParams:
@@ -92,7 +93,7 @@ class SimRobot:
     def new_episode(self, rng: np.random.Generator) -> ProfileDraw:
         """Draw this episode's robot from ``rng`` and apply it (the nominal profile draws nothing)."""
         if not self.is_nominal:
-            self.draw = self.profile.draw(rng, self._n_bodies)
+            self._set_draw(self.profile.draw(rng, self._n_bodies))
             self._perturber.apply(self.draw)
             self._noise_rng = np.random.default_rng(rng.integers(2**63))
         self._queue.clear()
@@ -100,16 +101,23 @@ class SimRobot:
 
     def use_draw(self, draw: ProfileDraw, noise_seed: int = 0) -> None:
         """Apply a given draw (tests, replaying an episode's robot)."""
-        self.draw = draw
+        self._set_draw(draw)
         self._perturber.apply(draw)
         self._noise_rng = np.random.default_rng(noise_seed)
         self._queue.clear()
+
+    def _set_draw(self, draw: ProfileDraw) -> None:
+        self.draw = draw
+        # what every read and send asks of the draw, answered once per episode
+        self._sensor_error = draw.has_sensor_error
+        self._encoder_offset = draw.encoder_offset if draw.encoder_offset.any() else None
 
     # --- the leg-controller interface -------------------------------------------------------
     def set_gains(self, kp, kd) -> None:
         """Commanded PD gains; the joints apply them times the draw's gain mismatch."""
         kp, kd = np.asarray(kp, float), np.asarray(kd, float)
         self._commanded_gains = (np.broadcast_to(kp, (12,)).copy(), np.broadcast_to(kd, (12,)).copy())
+        self._commanded_bytes = (self._commanded_gains[0].tobytes(), self._commanded_gains[1].tobytes())
         self.sim.set_gains(kp * self.draw.kp_scale, kd * self.draw.kd_scale)
 
     def read(self) -> RobotReading:
@@ -125,13 +133,18 @@ class SimRobot:
         rows executed now are those sent k steps ago (the held command before the first ones).
         """
         if isinstance(command, LegCommand):
-            held = self._commanded_gains
-            if held is None or not (np.array_equal(command.kp, held[0]) and np.array_equal(command.kd, held[1])):
-                self.set_gains(command.kp, command.kd)
+            held = self._commanded_bytes
+            kp, kd = np.asarray(command.kp, float), np.asarray(command.kd, float)
+            # byte-equal gains are the held ones (a robot's leg controller takes gains as sent)
+            if held is None or kp.shape != (12,) or kp.tobytes() != held[0] or kd.shape != (12,) or kd.tobytes() != held[1]:
+                self.set_gains(kp, kd)
             targets, qd_des, tau_ff = command.q_des, command.qd_des, command.tau_ff
         else:
             targets, qd_des, tau_ff = command, 0.0, 0.0
-        ctrl = self.sim.position_targets_to_ctrl(np.asarray(targets, float) - self.draw.encoder_offset, qd_des, tau_ff)
+        targets = np.asarray(targets, float)
+        if self._encoder_offset is not None:
+            targets = targets - self._encoder_offset
+        ctrl = self.sim.position_targets_to_ctrl(targets, qd_des, tau_ff)
         k = self.latency_steps
         if k:
             if not self._queue:  # the robot holds its last command until the first delayed one lands
@@ -149,9 +162,9 @@ class SimRobot:
     def read_state(self, true: RobotState | None = None) -> RobotState:
         """What the robot's sensors report: IMU and encoders with this episode's bias and noise."""
         true = self.sim.state() if true is None else true
-        d = self.draw
-        if not d.has_sensor_error:
+        if not self._sensor_error:
             return true
+        d = self.draw
         rng = self._noise_rng
         imu = d.imu_bias + d.imu_noise * rng.standard_normal(6)
         rpy = true.rpy + imu[:3]

@@ -27,6 +27,7 @@ FALL_GEOM_KINDS = ("abad", "thigh", "knee")  # with the body: their floor contac
 # the state: these three counters are how a divergence stays visible.
 _BAD_WARNINGS = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
 assert _BAD_WARNINGS.stop - _BAD_WARNINGS.start == 3
+_FALL_ROLE = len(LEG_NAMES) + len(HIND_LEGS)  # geom role code of the fall geoms (Simulator._geom_role)
 
 
 class SimulationUnstable(RuntimeError):
@@ -62,6 +63,14 @@ class Simulator:
         self._foot_sites = np.array([m.site(f"{leg}_foot").id for leg in LEG_NAMES])
         fall = [m.geom("body").id] + [m.geom(f"{leg}_{k}").id for leg in LEG_NAMES for k in FALL_GEOM_KINDS]
         self._fall_geoms = np.array(fall)
+        # per geom: its index among the feet (0-3), the sticks (4-5), a fall geom (6), or -1; the
+        # read-out walks the few floor contacts with it instead of masking every geom
+        role = np.full(m.ngeom, -1)
+        role[self._foot_geoms] = np.arange(len(LEG_NAMES))
+        role[self._stick_geoms] = len(LEG_NAMES) + np.arange(len(HIND_LEGS))
+        role[self._fall_geoms] = _FALL_ROLE
+        self._geom_role = role.tolist()
+        self._bind_views()
         self._emf = np.array([motor.back_emf_damping for motor in params.motors])
         self.torque_limits = params.torque_limits
         self._gains = _Gains()
@@ -69,6 +78,27 @@ class Simulator:
         self._warnings_seen = 0
         self.max_abs_tau = np.zeros(N_JOINTS)
         self._support = None
+
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_trunk_xmat", "_site_xpos", "_qfrc_actuator", "_qfrc_bias", "_warning_number")
+
+    def _bind_views(self) -> None:
+        """Views into MjData (valid for its lifetime: resets never reallocate it), so the per-step
+        read-out does not rebuild them from the bindings each time."""
+        d = self.data
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._trunk_xmat = d.xmat[self._trunk]
+        self._site_xpos, self._qfrc_actuator, self._qfrc_bias = d.site_xpos, d.qfrc_actuator, d.qfrc_bias
+        self._warning_number = d.warning.number
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        for name in self._VIEWS:  # a pickled view would come back as a copy, detached from the data
+            del state[name]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
 
     # --- timing -------------------------------------------------------------------
     @property
@@ -164,10 +194,10 @@ class Simulator:
 
     def step_ctrl_sequence(self, ctrl_rows: np.ndarray) -> None:
         """One tick per row of precomputed ctrl (from :meth:`position_targets_to_ctrl`)."""
-        m, d = self.model, self.data
+        m, d, ctrl, step = self.model, self.data, self._ctrl[:N_JOINTS], mujoco.mj_step
         for row in ctrl_rows:
-            d.ctrl[:N_JOINTS] = row
-            mujoco.mj_step(m, d)
+            ctrl[:] = row
+            step(m, d)
 
     # --- read-out ---------------------------------------------------------------------
     @property
@@ -179,7 +209,7 @@ class Simulator:
         return self.data.qvel[6:].copy()
 
     def _warning_count(self) -> int:
-        return int(self.data.warning.number[_BAD_WARNINGS].sum())
+        return sum(self._warning_number[_BAD_WARNINGS].tolist())
 
     def diverged(self) -> bool:
         """True once physics went non-finite since the last reset (MuJoCo resets silently)."""
@@ -192,37 +222,55 @@ class Simulator:
 
     def floor_contacts(self) -> np.ndarray:
         """Bool per geom: touching the floor now."""
-        d = self.data
         touching = np.zeros(self.model.ngeom, bool)
-        if d.ncon:
-            pairs = d.contact.geom
-            touching[pairs[pairs[:, 0] == self._floor, 1]] = True
-            touching[pairs[pairs[:, 1] == self._floor, 0]] = True
+        touching[self._floor_partners()] = True
         return touching
 
-    def state(self) -> RobotState:
+    def _floor_partners(self) -> list[int]:
+        """The geoms touching the floor now."""
         d = self.data
-        rot = d.xmat[self._trunk].reshape(3, 3).copy()
-        omega_body = d.qvel[3:6].copy()  # free joint: angular velocity in the body frame
-        touching = self.floor_contacts()
-        r = rot.tolist()
-        rpy = np.array(rpy_scalar(r))
+        if not d.ncon:
+            return []
+        floor = self._floor
+        return [b if a == floor else a for a, b in d.contact.geom.tolist() if a == floor or b == floor]
+
+    def _contact_flags(self) -> tuple[list[bool], bool]:
+        """Floor contact of the four feet then the two sticks, and whether a fall geom touches."""
+        flags = [False] * _FALL_ROLE
+        fallen = False
+        role = self._geom_role
+        for geom in self._floor_partners():
+            r = role[geom]
+            if r == _FALL_ROLE:
+                fallen = True
+            elif r >= 0:
+                flags[r] = True
+        return flags, fallen
+
+    def state(self) -> RobotState:
+        """The state now. Its arrays are fresh copies, several of them views of one copy of qpos and
+        one of qvel (one copy each instead of one per field)."""
+        qpos, qvel = self._qpos.copy(), self._qvel.copy()
+        rot = self._trunk_xmat.reshape(3, 3).copy()
+        omega_body = qvel[3:6]  # free joint: angular velocity in the body frame
+        flags, fallen = self._contact_flags()
+        n_feet = len(LEG_NAMES)
         return RobotState(
-            time=float(d.time),
-            base_pos=d.qpos[:3].copy(),
-            base_quat=d.qpos[3:7].copy(),
+            time=self.data.time,
+            base_pos=qpos[:3],
+            base_quat=qpos[3:7],
             base_rot=rot,
-            rpy=rpy,
-            base_vel=d.qvel[:3].copy(),
+            rpy=np.array(rpy_scalar(rot.tolist())),
+            base_vel=qvel[:3],
             omega_world=rot @ omega_body,
             omega_body=omega_body,
-            q=d.qpos[7:].copy(),
-            qd=d.qvel[6:].copy(),
-            tau=d.qfrc_actuator[6:].copy(),
-            foot_pos=d.site_xpos[self._foot_sites].copy(),
-            foot_contact=touching[self._foot_geoms],
-            stick_contact=touching[self._stick_geoms],
-            fallen=bool(touching[self._fall_geoms].any()),
+            q=qpos[7:],
+            qd=qvel[6:],
+            tau=self._qfrc_actuator[6:].copy(),
+            foot_pos=self._site_xpos.take(self._foot_sites, axis=0),
+            foot_contact=np.array(flags[:n_feet]),
+            stick_contact=np.array(flags[n_feet:]),
+            fallen=fallen,
             finite=not self.diverged(),
-            bias_torque=d.qfrc_bias[6:].copy(),
+            bias_torque=self._qfrc_bias[6:].copy(),
         )
