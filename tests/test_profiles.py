@@ -14,6 +14,8 @@ from arrl.robots.profiles import (
     DEFAULT_FILE,
     ModelPerturber,
     ProfileDraw,
+    Range,
+    _check_range,
     evaluation_profiles,
     get_profile,
     profile_names,
@@ -245,3 +247,24 @@ def test_a_slippery_floor_lets_a_pushed_robot_slide_further():
         assert not state.fallen and state.finite
         slide[friction] = state.base_pos[0]
     assert slide[0.05] > 3 * slide[None] and slide[0.05] > 0.2
+
+
+def test_pushes_are_drawn_after_every_other_axis_so_other_profiles_streams_do_not_move():
+    plain, pushed = get_profile("nominal"), get_profile("push_forward")
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    draw_plain, draw_pushed = plain.draw(a, N_BODIES), pushed.draw(b, N_BODIES)
+    assert draw_plain.push_impulse == 0.0 and draw_plain.is_identity
+    assert draw_pushed.push_impulse == 5.0 and draw_pushed.push_direction == 0.0 and 2.0 <= draw_pushed.push_time <= 18.0
+    assert not draw_pushed.is_identity
+    assert draw_plain == replace(draw_pushed, push_impulse=0.0, push_direction=0.0, push_time=0.0)
+    b_after = b.random()  # the push took its variates after the others: the streams differ only from there
+    assert a.random() != b_after
+    sideways = get_profile("push_sideways").draw(np.random.default_rng(7), N_BODIES)
+    assert sideways.push_direction == pytest.approx(np.pi / 2) and sideways.push_time == draw_pushed.push_time
+    impulses = [get_profile("pushes:0.5").draw(np.random.default_rng(s), N_BODIES).push_impulse for s in range(50)]
+    assert 0.0 <= min(impulses) < 0.5 and 2.0 < max(impulses) <= 2.5  # U(0, 5 R) N s
+
+
+def test_a_negative_push_is_refused():
+    with pytest.raises(ValueError, match="push_impulse"):
+        _check_range(Range.exact(-1.0), "push_impulse")

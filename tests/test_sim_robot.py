@@ -3,6 +3,7 @@ env on a randomised profile stays reproducible."""
 
 from dataclasses import replace
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -118,3 +119,27 @@ def test_an_episode_does_not_depend_on_the_episodes_before_it():
     run_episodes(env, None, 1, seed=9)  # another robot in between
     again = run_episodes(env, None, 2, seed=5)
     assert first["returns"] == again["returns"]
+
+
+@pytest.mark.parametrize("direction", [0.0, np.pi / 2])
+def test_a_push_applies_its_impulse_at_its_time_and_moves_the_torso_its_way(direction):
+    """The torso is pushed by impulse / 0.1 s, horizontally in the push's direction, over the
+    commands that start in [push_time, push_time + 0.1 s): in all, the impulse; the pushed torso
+    then lies ahead of the unpushed one's in that direction."""
+    hold = np.tile(biped_stance().q, (10, 1))
+
+    def run(**push):
+        robot = _robot(**push)
+        trunk, impulse = robot.sim.trunk_id, np.zeros(3)
+        for _ in range(25):
+            robot.send(hold)
+            impulse += robot.sim.data.xfrc_applied[trunk, :3] * 10 * robot.dt
+            if robot.sim.time < 0.2 - 1e-9:
+                assert not robot.sim.data.xfrc_applied.any()  # not before push_time
+        return impulse, robot.sim.data.qpos[:2].copy()
+
+    impulse, pushed = run(push_impulse=2.0, push_direction=direction, push_time=0.2)
+    np.testing.assert_allclose(impulse, 2.0 * np.array([np.cos(direction), np.sin(direction), 0.0]), atol=1e-9)
+    _, still = run()
+    moved = pushed - still
+    assert moved @ np.array([np.cos(direction), np.sin(direction)]) > 0.01  # m, its way

@@ -47,6 +47,7 @@ SEARCH_BUDGET = Limit(1, 1_000_000, integer=True)  # candidates of a black-box s
 SEARCH_SIGMA = Limit(1e-4, 1.0)  # first step in the unit cube of theta'
 FALL_PENALTY = Limit(0.0, 1e6)  # fitness penalty of a fall
 TRAIN_STEPS = Limit(1, 1_000_000_000, integer=True)  # env steps of a training run
-TRAIN_ENVS = Limit(1, 64, integer=True)  # training envs (one subprocess each)
+TRAIN_ENVS = Limit(1, 64, integer=True)  # training envs (one subprocess each, unless env workers group them)
+ENV_WORKERS = Limit(0, 64, integer=True)  # subprocesses the training envs are spread over (0: the trainer's own)
 START_DELAY = Limit(0.0, 20.0, "s")  # progressive deployment: PD balance alone before A ramps (an episode is 20 s)
 BACK_OFF = Limit(0.0, 0.01, "per tick")  # A / A_set lowered per 2 ms tick while the gate fails (0.01: 1 to 0 in 0.2 s)

@@ -35,7 +35,11 @@ def register(subparsers) -> None:
     p.add_argument("--profile", help="reality-gap profile of the training envs (nominal, randomised:R, ...)")
     p.add_argument("--eval-profile", help="profile of the evaluations that pick the best policy")
     p.add_argument("--n-envs", type=bounded(limits.TRAIN_ENVS),
-                   help=with_limit("training envs of the RL phase (one subprocess each)", limits.TRAIN_ENVS))
+                   help=with_limit("training envs of the RL phase (one subprocess each, unless --env-workers)",
+                                   limits.TRAIN_ENVS))
+    p.add_argument("--env-workers", type=bounded(limits.ENV_WORKERS),
+                   help=with_limit("subprocesses the training envs are spread over, each stepping its share in turn "
+                                   "(0: all in the trainer's process; default: one per env)", limits.ENV_WORKERS))
     p.add_argument("--out", help="run folder (default runs/<preset>-<agent>-<optimiser>-<gait>-s<seed>)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run folder's newest complete checkpoint; other options must agree with the "
@@ -63,7 +67,8 @@ def register(subparsers) -> None:
 
 
 # options of ``arrl train`` that set a TrainConfig field of the same name (and --steps, which a resume may grow)
-_FIELD_OPTIONS = ("agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs")
+_FIELD_OPTIONS = ("agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs",
+                  "env_workers")
 
 
 def _resume_config(args):

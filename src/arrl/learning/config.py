@@ -138,7 +138,11 @@ class TrainConfig:
     residual_form: str = "additive"  # "additive" (paper eq., section III-C) or "integrated" (the original's hind offsets)
     profile: str = "nominal"  # reality-gap profile of the training envs (nominal, randomised:R, ...)
     eval_profile: str = "nominal"  # profile of the evaluations that pick the best policy
-    n_envs: int = 1  # training envs of the RL phase, one per subprocess when > 1
+    n_envs: int = 1  # training envs of the RL phase, one per subprocess when > 1 (unless env_workers says otherwise)
+    # subprocesses the training envs are spread over: None, one per env (a single env: the trainer's
+    # own process); 0, all in the trainer's process; k, k workers each stepping its share of the envs
+    # in turn (many envs on few cores: one message per worker and step)
+    env_workers: int | None = None
     episodes_per_update: int | None = None  # H: training episodes per optimiser step (None: the family's; pure
     # black-box: the episodes each theta' is scored on)
     # episodes with the initial theta' before the optimiser's first ask (None: the family's); after a
@@ -219,6 +223,10 @@ class TrainConfig:
                      "eval_episodes", "checkpoint_every", "n_envs"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.env_workers is not None and (isinstance(self.env_workers, bool) or not isinstance(self.env_workers, int)
+                                             or not 0 <= self.env_workers <= self.n_envs):
+            raise ValueError(f"env_workers must be None or an integer in [0, n_envs = {self.n_envs}], "
+                             f"got {self.env_workers!r}")
         if self.checkpoint_minutes is not None and not self.checkpoint_minutes > 0:
             raise ValueError(f"checkpoint_minutes must be > 0 or None, got {self.checkpoint_minutes}")
         for name in ("optimiser_warmup_episodes", "bb_warmstart_episodes", "bb_warmstart_finalists", "bb_finalists",

@@ -180,7 +180,7 @@ class Trainer:
 
     def _make_model(self) -> None:
         c = self.config
-        self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs)
+        self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs, c.env_workers)
         self.vec_env.env_method("set_theta", self.scheduler.theta)
         self.scheduler.tells_from_training = c.fitness_episodes == "training"
         self.model = make_agent(c.agent, self.vec_env, c.rl, seed=c.seed, total_steps=c.steps)
@@ -203,7 +203,7 @@ class Trainer:
             c = self.config
             cls = resolve_agent_class(c.agent)
             torch.set_num_threads(c.rl.torch_threads)
-            self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs)
+            self.vec_env = make_vec_env(lambda: make_env(c, training=True), c.n_envs, c.env_workers)
             restore_envs(self.vec_env, saved["envs"])
             # loaded without an env: SB3 would reseed the envs (and us) on load; RNGs are restored below
             self.model = cls.load(folder / "agent.zip", device="cpu")

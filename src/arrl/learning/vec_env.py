@@ -1,7 +1,10 @@
-"""The training envs: one bipedal env per worker, each wrapped in an :class:`EpisodeMonitor`.
+"""The training envs, each wrapped in an :class:`EpisodeMonitor`, in the trainer's process or in workers.
 
 ``n_envs = 1`` runs the env in the trainer's process (SB3's DummyVecEnv); more run one env per
-subprocess (SubprocVecEnv), so that on a 2-core machine physics and learning overlap.
+subprocess (SubprocVecEnv) by default. With ``n_workers`` < ``n_envs``, :class:`GroupedVecEnv`
+spreads them over that many subprocesses, each stepping its share of the envs in turn: many envs
+(FastTD3's lever for off-policy learning) cost one message per worker and step, not one per env,
+and no more processes than cores.
 """
 
 from __future__ import annotations
@@ -13,6 +16,8 @@ import pickle
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
 
 class EpisodeMonitor(gym.Wrapper):
@@ -110,19 +115,157 @@ def _worker_env(env_fn):
     return EpisodeMonitor(env_fn())
 
 
-def make_vec_env(env_fn, n_envs: int):
-    """A VecEnv of ``n_envs`` monitored envs built by ``env_fn()`` (subprocesses when n_envs > 1)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+def make_vec_env(env_fn, n_envs: int, n_workers: int | None = None):
+    """A VecEnv of ``n_envs`` monitored envs built by ``env_fn()``.
 
+    ``n_workers`` None: in this process for one env, else one subprocess per env; 0: all in this
+    process; k >= 1: spread over k subprocesses (:class:`GroupedVecEnv`).
+    """
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    if n_envs == 1:
-        return DummyVecEnv([lambda: EpisodeMonitor(env_fn())])
+    if n_workers is not None and not 0 <= n_workers <= n_envs:
+        raise ValueError(f"n_workers must be in [0, n_envs = {n_envs}], got {n_workers}")
+    if n_workers == 0 or (n_workers is None and n_envs == 1):
+        return DummyVecEnv([lambda: EpisodeMonitor(env_fn()) for _ in range(n_envs)])
+    if n_workers is not None and n_workers < n_envs:
+        return GroupedVecEnv(env_fn, n_envs, n_workers)
     fns = [functools.partial(_worker_env, env_fn) for _ in range(n_envs)]
-    # fork: the workers need nothing from the parent but the env factory, and unlike forkserver
-    # or spawn it does not re-import the user's main module (scripts without a __main__ guard)
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
-    return SubprocVecEnv(fns, start_method=method)
+    return SubprocVecEnv(fns, start_method=_START_METHOD)
+
+
+# fork: the workers need nothing from the parent but the env factory, and unlike forkserver
+# or spawn it does not re-import the user's main module (scripts without a __main__ guard)
+_START_METHOD = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
+
+
+def _group_worker(remote, parent_remote, env_fn_wrapper, n_envs: int) -> None:
+    """A worker of :class:`GroupedVecEnv`: its envs in a DummyVecEnv, one command per message."""
+    parent_remote.close()
+    envs = DummyVecEnv([functools.partial(_worker_env, env_fn_wrapper.var) for _ in range(n_envs)])
+    while True:
+        try:
+            cmd, data = remote.recv()
+        except (EOFError, KeyboardInterrupt):
+            break
+        if cmd == "step":
+            obs, rewards, dones, infos = envs.step(data)
+            remote.send((obs, rewards, dones, infos, envs.reset_infos))
+        elif cmd == "reset":
+            envs._seeds, envs._options = data  # SB3 VecEnv's per-env seeds and options for the next reset
+            remote.send((envs.reset(), envs.reset_infos))
+        elif cmd == "call":  # (VecEnv method name, args, kwargs) on this worker's envs
+            name, args, kwargs = data
+            try:
+                remote.send((True, getattr(envs, name)(*args, **kwargs)))
+            except Exception as error:  # the caller raises it; the worker stays up
+                remote.send((False, error))
+        elif cmd == "close":
+            envs.close()
+            remote.close()
+            break
+
+
+class GroupedVecEnv(VecEnv):
+    """``n_envs`` envs spread over ``n_workers`` subprocesses (contiguous shares, the first ones
+    one larger), each a DummyVecEnv: what SB3's VecEnv API does to env i reaches env i."""
+
+    def __init__(self, env_fn, n_envs: int, n_workers: int):
+        ctx = multiprocessing.get_context(_START_METHOD)
+        sizes = [n_envs // n_workers + (w < n_envs % n_workers) for w in range(n_workers)]
+        self._starts = np.cumsum([0] + sizes)
+        self.remotes, self.processes, self.closed, self.waiting = [], [], False, False
+        for size in sizes:
+            remote, work_remote = ctx.Pipe()
+            process = ctx.Process(target=_group_worker, args=(work_remote, remote, CloudpickleWrapper(env_fn), size),
+                                  daemon=True)
+            process.start()
+            work_remote.close()
+            self.remotes.append(remote)
+            self.processes.append(process)
+        self.remotes[0].send(("call", ("get_attr", ("observation_space",), {"indices": [0]})))
+        observation_space = self._result(self.remotes[0])[0]
+        self.remotes[0].send(("call", ("get_attr", ("action_space",), {"indices": [0]})))
+        action_space = self._result(self.remotes[0])[0]
+        super().__init__(n_envs, observation_space, action_space)
+
+    @staticmethod
+    def _result(remote):
+        ok, value = remote.recv()
+        if not ok:
+            raise value
+        return value
+
+    def _shares(self, indices) -> list[tuple[int, list[int], list[int]]]:
+        """(worker, global indices, its local indices) for every worker holding one of ``indices``."""
+        shares = []
+        for w in range(len(self.remotes)):
+            lo, hi = self._starts[w], self._starts[w + 1]
+            mine = [i for i in self._get_indices(indices) if lo <= i < hi]
+            if mine:
+                shares.append((w, mine, [i - lo for i in mine]))
+        return shares
+
+    def _call(self, name: str, *args, indices=None, **kwargs) -> list:
+        """A DummyVecEnv method on the envs of ``indices``, results in the order of ``indices``."""
+        shares = self._shares(indices)
+        for w, _, local in shares:
+            self.remotes[w].send(("call", (name, args, {**kwargs, "indices": local})))
+        by_index = {}
+        for w, mine, _ in shares:
+            by_index.update(zip(mine, self._result(self.remotes[w]) or [None] * len(mine)))
+        return [by_index[i] for i in self._get_indices(indices)]
+
+    def step_async(self, actions: np.ndarray) -> None:
+        for w, remote in enumerate(self.remotes):
+            remote.send(("step", actions[self._starts[w]:self._starts[w + 1]]))
+        self.waiting = True
+
+    def step_wait(self):
+        results = [remote.recv() for remote in self.remotes]
+        self.waiting = False
+        obs, rewards, dones, infos, reset_infos = zip(*results)
+        self.reset_infos = [info for part in reset_infos for info in part]
+        return (np.concatenate(obs), np.concatenate(rewards), np.concatenate(dones),
+                [info for part in infos for info in part])
+
+    def reset(self):
+        for w, remote in enumerate(self.remotes):
+            lo, hi = self._starts[w], self._starts[w + 1]
+            remote.send(("reset", (self._seeds[lo:hi], self._options[lo:hi])))
+        results = [remote.recv() for remote in self.remotes]
+        self.reset_infos = [info for _, part in results for info in part]
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate([obs for obs, _ in results])
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        if self.waiting:
+            for remote in self.remotes:
+                remote.recv()
+        for remote in self.remotes:
+            remote.send(("close", None))
+        for process in self.processes:
+            process.join()
+        for remote in self.remotes:
+            remote.close()
+        self.closed = True
+
+    def get_images(self):  # training envs do not render (the trainer renders its evaluation env)
+        return [None] * self.num_envs
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        return self._call("get_attr", attr_name, indices=indices)
+
+    def set_attr(self, attr_name: str, value, indices=None) -> None:
+        self._call("set_attr", attr_name, value, indices=indices)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        return self._call("env_method", method_name, *method_args, indices=indices, **method_kwargs)
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return self._call("env_is_wrapped", wrapper_class, indices=indices)
 
 
 def snapshot_envs(vec_env) -> list[bytes]:

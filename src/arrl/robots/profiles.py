@@ -59,6 +59,15 @@ AXES: dict[str, _Axis] = {
     "encoder_noise": _Axis(1, "std", "rad"),
     "latency": _Axis(1, "steps", "policy steps"),
 }
+# A push on the torso, once per episode: drawn after the axes above and only by a profile that pushes
+# (push_impulse not 0), so every other profile's random stream stays as it is.
+PUSH_AXES: dict[str, _Axis] = {
+    "push_impulse": _Axis(1, "magnitude", "N s"),
+    "push_direction": _Axis(1, "angle", "rad"),
+    "push_time": _Axis(1, "magnitude", "s"),
+}
+ALL_AXES = {**AXES, **PUSH_AXES}
+PUSH_SECONDS = 0.1  # s over which a push's impulse is spread (as the convex-MPC trot's push)
 
 
 @dataclass(frozen=True)
@@ -107,6 +116,10 @@ class Profile:
         encoder_offset: per-episode offset of each joint encoder, rad.
         encoder_noise: noise std on the joint angles, rad.
         latency: command delay in policy steps (integer).
+        push_impulse: N s of one push on the torso (0: none), spread over ``PUSH_SECONDS``.
+        push_direction: rad in the floor plane from the world x axis (the walking direction):
+            0 pushes forward, pi/2 to the robot's left, pi backward.
+        push_time: s after the episode's first command at which the push starts.
     """
 
     name: str
@@ -127,11 +140,18 @@ class Profile:
     encoder_offset: Range = _ZERO
     encoder_noise: Range = _ZERO
     latency: Range = _ZERO
+    push_impulse: Range = _ZERO
+    push_direction: Range = _ZERO
+    push_time: Range = _ZERO
 
     @property
     def is_nominal(self) -> bool:
         """True when every axis is its identity (the draw is the nominal robot)."""
-        return self.ground_friction is None and all(getattr(self, a) == _ZERO for a in AXES if a != "ground_friction")
+        return self.ground_friction is None and all(getattr(self, a) == _ZERO for a in ALL_AXES if a != "ground_friction")
+
+    @property
+    def pushes(self) -> bool:
+        return self.push_impulse != _ZERO
 
     def draw(self, rng: np.random.Generator, n_bodies: int) -> "ProfileDraw":
         """One episode's realisation for a model with ``n_bodies`` robot bodies (``nbody - 1``).
@@ -161,7 +181,12 @@ class Profile:
                 values[axis] = np.minimum(lo + np.floor((hi - lo + 1.0) * ui), hi)
             else:
                 values[axis] = lo + (hi - lo) * ui
+        if self.pushes:  # after the other axes: their variates are the same with or without a push
+            for axis, ui in zip(PUSH_AXES, rng.random(len(PUSH_AXES))):
+                lo, hi = getattr(self, axis).bounds(1)
+                values[axis] = lo + (hi - lo) * ui
         gf = values["ground_friction"]
+        push = {axis: float(values[axis][0]) for axis in PUSH_AXES} if self.pushes else {}
         return ProfileDraw(
             mass_scale=1.0 + values["link_mass"],
             com_offset=values["com_offset"],
@@ -177,6 +202,7 @@ class Profile:
             encoder_offset=values["encoder_offset"],
             encoder_noise=float(values["encoder_noise"][0]),
             latency_steps=int(values["latency"][0]),
+            **push,
         )
 
 
@@ -199,6 +225,7 @@ class ProfileDraw:
         imu_bias, imu_noise: (6,) bias and noise std on roll, pitch, yaw (rad) and
             omega x, y, z (rad/s).
         encoder_offset: (12,) rad. encoder_noise: std, rad. latency_steps: policy steps.
+        push_impulse (N s), push_direction (rad), push_time (s): the episode's push (0 N s: none).
     """
 
     mass_scale: np.ndarray
@@ -215,6 +242,9 @@ class ProfileDraw:
     encoder_offset: np.ndarray
     encoder_noise: float
     latency_steps: int
+    push_impulse: float = 0.0
+    push_direction: float = 0.0
+    push_time: float = 0.0
 
     def __post_init__(self):
         shapes = {"com_offset": 3, "joint_damping": N_JOINTS, "joint_frictionloss": N_JOINTS,
@@ -250,7 +280,8 @@ class ProfileDraw:
     def is_identity(self) -> bool:
         """The nominal robot: no physical change, exact gains and sensors, no latency."""
         return (not self.has_physical_change and not self.has_sensor_error
-                and self.kp_scale == 1.0 and self.kd_scale == 1.0 and self.latency_steps == 0)
+                and self.kp_scale == 1.0 and self.kd_scale == 1.0 and self.latency_steps == 0
+                and self.push_impulse == 0.0)
 
     def as_dict(self) -> dict:
         """Plain values (lists, floats, ints), e.g. for a run's log."""
@@ -308,7 +339,7 @@ def _parse_range(value, axis: str) -> Range:
                 highs.append(float(v[1]))
             else:
                 raise ValueError(f"axis {axis}: bad component {v!r} (a number or [low, high])")
-        size = AXES[axis].size
+        size = ALL_AXES[axis].size
         if size is not None and len(lows) != size:
             raise ValueError(f"axis {axis}: {len(lows)} components given, the axis has {size}")
         return Range(tuple(lows), tuple(highs))
@@ -316,7 +347,7 @@ def _parse_range(value, axis: str) -> Range:
 
 
 def _check_range(r: Range, axis: str) -> None:
-    kind = AXES[axis].kind
+    kind = ALL_AXES[axis].kind
     for lo, hi in zip(r.low, r.high):
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ValueError(f"axis {axis}: non-finite bound")
@@ -328,6 +359,8 @@ def _check_range(r: Range, axis: str) -> None:
             raise ValueError(f"axis {axis}: a noise std cannot be negative ({lo})")
         if kind == "value" and lo <= 0.0:
             raise ValueError(f"axis {axis}: must be positive ({lo})")
+        if kind == "magnitude" and lo < 0.0:
+            raise ValueError(f"axis {axis}: cannot be negative ({lo})")
         if kind == "steps" and (lo < 0 or lo != int(lo) or hi != int(hi)):
             raise ValueError(f"axis {axis}: must be non-negative integers ({lo}, {hi})")
 
@@ -347,7 +380,7 @@ def _parse_template_axis(value, axis: str) -> _TemplateAxis:
         scaled = (scaled, scaled)
     elif not (isinstance(scaled, list) and len(scaled) == 2 and all(isinstance(s, bool) for s in scaled)):
         raise ValueError(f"axis {axis}: scaled must be true, false or [low, high] booleans, got {scaled!r}")
-    if AXES[axis].kind == "steps" and any(scaled):
+    if ALL_AXES[axis].kind == "steps" and any(scaled):
         raise ValueError(f"axis {axis}: an integer axis cannot scale with R (write scaled = false)")
     r = _parse_range(value, axis)
     _check_range(r, axis)
@@ -381,9 +414,9 @@ def _parse_file(path: Path) -> _Catalogue:
         is_template = table.pop("template", False)
         if not isinstance(is_template, bool):
             fail(f"profile [{name}]: template must be true or false")
-        unknown = sorted(set(table) - set(AXES))
+        unknown = sorted(set(table) - set(ALL_AXES))
         if unknown:
-            fail(f"profile [{name}]: unknown axis {', '.join(map(repr, unknown))}; axes are {', '.join(AXES)}")
+            fail(f"profile [{name}]: unknown axis {', '.join(map(repr, unknown))}; axes are {', '.join(ALL_AXES)}")
         try:
             if is_template:
                 templates[name] = {axis: _parse_template_axis(v, axis) for axis, v in table.items()}

@@ -10,7 +10,10 @@ on everything that reads the robot:
   offsets and noise on the joint angles;
 - :meth:`send`: joint targets are met by joints whose encoders read ``q + offset``, so the
   physical joint settles at ``q_des - offset``; with a latency of k policy steps the command
-  sent now is executed k steps later (the robot holds its earlier commands meanwhile).
+  sent now is executed k steps later (the robot holds its earlier commands meanwhile);
+- a push: a force of ``push_impulse / PUSH_SECONDS`` on the torso, horizontal, in the draw's
+  direction, over the commands that start in ``[push_time, push_time + PUSH_SECONDS)`` after
+  the episode's first command.
 
 The base controller's PD and gait and the policy therefore see the same corrupted state, as
 on the real robot (paper section III-E). Rewards and falls are judged on :meth:`true_state`.
@@ -28,7 +31,7 @@ import numpy as np
 from arrl.robot.interface import LegCommand, RobotReading, RobotState
 from arrl.robot.model import ModelOptions
 from arrl.robot.params import MINI_CHEETAH, RobotParams
-from arrl.robots.profiles import ModelPerturber, Profile, ProfileDraw, get_profile
+from arrl.robots.profiles import PUSH_SECONDS, ModelPerturber, Profile, ProfileDraw, get_profile
 from arrl.sim.simulator import Simulator
 
 
@@ -97,6 +100,8 @@ class SimRobot:
             self._perturber.apply(self.draw)
             self._noise_rng = np.random.default_rng(rng.integers(2**63))
         self._queue.clear()
+        self._ticks_sent = 0
+        self.sim.data.xfrc_applied[self.sim.trunk_id] = 0.0
         return self.draw
 
     def use_draw(self, draw: ProfileDraw, noise_seed: int = 0) -> None:
@@ -105,12 +110,21 @@ class SimRobot:
         self._perturber.apply(draw)
         self._noise_rng = np.random.default_rng(noise_seed)
         self._queue.clear()
+        self._ticks_sent = 0
 
     def _set_draw(self, draw: ProfileDraw) -> None:
         self.draw = draw
         # what every read and send asks of the draw, answered once per episode
         self._sensor_error = draw.has_sensor_error
         self._encoder_offset = draw.encoder_offset if draw.encoder_offset.any() else None
+        self._ticks_sent = 0  # since the episode's first command: the push's clock
+        self._push_ticks = None
+        if draw.push_impulse > 0:
+            start = int(round(draw.push_time / self.sim.dt))
+            self._push_ticks = (start, start + max(1, int(round(PUSH_SECONDS / self.sim.dt))))
+            force = draw.push_impulse / PUSH_SECONDS
+            self._push_force = force * np.array([np.cos(draw.push_direction), np.sin(draw.push_direction), 0.0])
+        self.sim.data.xfrc_applied[self.sim.trunk_id] = 0.0
 
     # --- the leg-controller interface -------------------------------------------------------
     def set_gains(self, kp, kd) -> None:
@@ -152,6 +166,11 @@ class SimRobot:
                 self._queue.extend([held] * k)
             self._queue.append(ctrl)
             ctrl = self._queue.popleft()
+        if self._push_ticks is not None:
+            start, end = self._push_ticks
+            pushing = start <= self._ticks_sent < end
+            self.sim.data.xfrc_applied[self.sim.trunk_id, :3] = self._push_force if pushing else 0.0
+        self._ticks_sent += len(ctrl)
         self.sim.step_ctrl_sequence(ctrl)
 
     # --- read-out ----------------------------------------------------------------------------

@@ -100,6 +100,11 @@ class Simulator:
         self.__dict__.update(state)
         self._bind_views()
 
+    @property
+    def trunk_id(self) -> int:
+        """Body id of the torso (where pushes are applied)."""
+        return self._trunk
+
     # --- timing -------------------------------------------------------------------
     @property
     def dt(self) -> float:
