@@ -11,6 +11,9 @@ single_td3 : the landed loop: TD3, one env in the trainer's process, one (256, 2
              (the baseline of every ratio);
 ppo_2envs  : the quick preset's: SB3 PPO, (128, 128), two envs in subprocesses, rollouts of 2 x 1024;
 td3_2envs  : TD3 with two envs in subprocesses and 0.5 gradient steps per env step (FastTD3's lever);
+td3_fast   : the paper-budget preset's loop (FastTD3's levers on a CPU): TD3 over 16 envs in 2 worker
+             processes (one message per worker and step), one gradient step of batch 256 per 16 env steps;
+sac_fast   : the same loop with SAC;
 ars_2envs  : sb3-contrib's ARS (a linear residual, 2 x 8 candidates an iteration), two envs in
              subprocesses, each playing a candidate's episode whole (no per-step message);
 ars_2envs_lockstep : the same search stepped through SB3's evaluate_policy, every step a message.
@@ -36,6 +39,12 @@ LOOPS = {
     "ppo_2envs": ({"agent": "ppo", "n_envs": 2}, 40_000),
     "td3_2envs": ({"agent": "td3", "n_envs": 2, "rl": {"net_arch": (256, 256), "learning_starts": 1000,
                                                         "batch_size": 256, "updates_per_env_step": 0.5}}, 5_000),
+    "td3_fast": ({"agent": "td3", "n_envs": 16, "env_workers": 2,
+                  "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
+                         "updates_per_env_step": 0.0625}}, 40_000),
+    "sac_fast": ({"agent": "sac", "n_envs": 16, "env_workers": 2,
+                  "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
+                         "updates_per_env_step": 0.0625}}, 40_000),
     "ars_2envs": ({"agent": "ars", "n_envs": 2}, 60_000),
     "ars_2envs_lockstep": ({"agent": "ars", "n_envs": 2, "rl": {"extra": {"whole_episodes": False}}}, 20_000),
 }
@@ -73,14 +82,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds-scale", type=float, default=1.0, help="scale every loop's step budget")
     parser.add_argument("--episode-steps", type=int, default=1000)
+    parser.add_argument("--loops", nargs="+", choices=tuple(LOOPS), default=tuple(LOOPS),
+                        help="loops to run (single_td3, the baseline of the ratios, is always among them)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    result = run(args.seconds_scale, args.episode_steps)
+    loops = ("single_td3",) + tuple(name for name in args.loops if name != "single_td3")
+    result = run(args.seconds_scale, args.episode_steps, loops)
     if args.json:
         print(json.dumps(result, indent=2))
         return
     for name, r in result["loops"].items():
-        print(f"{name:11s} {r['env_steps_per_s']:8.1f} env steps/s  x{r['steps_per_s_ratio']:.2f}  "
+        print(f"{name:18s} {r['env_steps_per_s']:8.1f} env steps/s  x{r['steps_per_s_ratio']:.2f}  "
               f"{r['steps']:7d} steps in {r['train_seconds']:6.1f} s  eval return {r['final_eval_return']:7.1f} "
               f"(theta' alone {r['theta_alone_return']:7.1f}, {r['return_gain_per_minute']:+.1f} per minute)")
 

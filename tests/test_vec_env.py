@@ -80,3 +80,7 @@ def test_a_runs_figures_do_not_depend_on_how_its_envs_are_spread(tmp_path):
 def test_env_workers_outside_zero_to_n_envs_are_refused(workers):
     with pytest.raises(ValueError, match="env_workers"):
         TrainConfig(n_envs=4, env_workers=workers)
+
+
+def test_env_workers_left_unset_resolve_to_one_process_per_env():
+    assert TrainConfig(n_envs=4).env_workers == 4 and TrainConfig(n_envs=1).env_workers == 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, with_limit, writable_path
 
+from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, THETA_RANGES
 from arrl.controllers.gaits import GAITS
 from arrl.experiments.gait_search import GaitSearchConfig
 from arrl.learning.optimisers import OPTIMISERS
@@ -55,6 +56,9 @@ def register(subparsers) -> None:
                    help=with_limit("best candidates run again from every reset", limits.EPISODES))
     p.add_argument("--verify-episodes", type=bounded(limits.EPISODES), default=SEARCH.verify_episodes,
                    help=with_limit("rollout episodes of the chosen theta'", limits.EPISODES))
+    p.add_argument("--gait-ranges", choices=tuple(THETA_RANGES), default=DEFAULT_THETA_RANGES,
+                   help="the ranges theta' is searched in: paper (section III-B: omega <= 15 rad/s, dx <= 0.05 m) "
+                        "or wide (omega <= 25 rad/s, dx <= 0.12 m); recorded in the output file")
     p.add_argument("--from", dest="start", help="parameter file whose theta' is the first candidate")
     p.add_argument("--out", required=True, help="output parameter file (JSON)")
     p.add_argument("--run-dir", help="keep the search's run folder here (checkpoints, CSV logs, finalists.json; "
@@ -74,19 +78,20 @@ def cmd_gaits(args) -> int:
 
 def cmd_rollout(args) -> int:
     video = str(writable_path(args.video, (".mp4",))) if args.video else None
-    from arrl.experiments.rollout import RolloutConfig, read_params_file, run_rollout
+    from arrl.experiments.rollout import RolloutConfig, read_params, run_rollout
 
     theta = None
     gait = args.gait
+    env_kwargs = {"profile": args.profile}
     if args.params:
-        file_gait, theta = read_params_file(args.params)
+        file_gait, theta, env_kwargs["gait_ranges"] = read_params(args.params)
         file_gait = file_gait or "none"
         if gait is not None and gait != file_gait:
             raise CliError(f"--gait {gait} disagrees with the params file's gait {file_gait}")
         gait = file_gait
     config = RolloutConfig(gait=gait or "sine", theta=None if theta is None else tuple(theta),
                            random_theta=args.random, episodes=args.episodes, seed=args.seed,
-                           settle_sweep=args.settle_sweep, video=video, env_kwargs={"profile": args.profile},
+                           settle_sweep=args.settle_sweep, video=video, env_kwargs=env_kwargs,
                            action_noise=args.action_noise)
     result = run_rollout(config)
     result.pop("config")
@@ -103,18 +108,22 @@ def cmd_gait_search(args) -> int:
     if args.start:  # any gait's theta' that lies in this gait's ranges may start the search
         from arrl.controllers.base_controller import as_theta
 
-        theta0 = tuple(as_theta(read_params_file(args.start)[1], args.gait))
+        try:
+            theta0 = tuple(as_theta(read_params_file(args.start)[1], args.gait, args.gait_ranges))
+        except ValueError as error:
+            raise CliError(f"--from {args.start}: {error}") from None
     config = GaitSearchConfig(gait=args.gait, budget=args.budget, seed=args.seed, optimiser=args.optimiser,
                               fitness=args.fitness, fall_penalty=args.fall_penalty,
                               episodes_per_candidate=args.episodes_per_candidate, theta0=theta0,
-                              finalists=args.finalists, verify_episodes=args.verify_episodes, sigma=args.sigma)
+                              finalists=args.finalists, verify_episodes=args.verify_episodes, sigma=args.sigma,
+                              env_kwargs={"gait_ranges": args.gait_ranges})
     result = run_gait_search(config, run_dir=args.run_dir, show_progress=True)  # on stderr: --json's stdout stays clean
     command = (f"arrl gait-search --gait {config.gait} --budget {config.budget} --seed {config.seed} "
                f"--optimiser {config.optimiser} --fitness {config.fitness} --fall-penalty {config.fall_penalty:g} "
                f"--episodes-per-candidate {config.episodes_per_candidate} --finalists {config.finalists} --verify-episodes {config.verify_episodes} "
-               f"--sigma {config.sigma:g}"
+               f"--sigma {config.sigma:g} --gait-ranges {args.gait_ranges}"
                + (f" --from {args.start}" if args.start else "") + f" --out {args.out}")
-    write_params_file(out, result["gait"], result["theta"], search={
+    write_params_file(out, result["gait"], result["theta"], gait_ranges=args.gait_ranges, search={
         "command": command, "optimiser": config.optimiser, "budget": config.budget, "seed": config.seed,
         "fitness": config.fitness, "fall_penalty": config.fall_penalty, "fitness_of_chosen": result["fitness"],
         "best_fitness": result["best_fitness"], "finalist_rank": result["finalist_rank"],

@@ -31,8 +31,8 @@ from arrl.robot.params import JOINT_NAMES, MINI_CHEETAH, RobotParams
 from arrl.robot.poses import BIPED_FRONT_LEG, BIPED_KNEE, DEFAULT_K
 
 __all__ = [
-    "GAITS", "THETA_NAMES", "STATE_JOINTS", "BaseController", "BaseControllerConfig",
-    "theta_bounds", "gait_shape", "as_theta", "theta_dict", "mid_theta", "random_theta", "front_knee_from_hip",
+    "GAITS", "THETA_NAMES", "THETA_RANGES", "STATE_JOINTS", "BaseController", "BaseControllerConfig",
+    "ThetaRanges", "theta_ranges", "theta_bounds", "gait_shape", "as_theta", "theta_dict", "mid_theta", "random_theta", "front_knee_from_hip",
 ]
 
 # theta' and its units: A_over_omega, A per omega in the original's units (A = A_over_omega * omega / 500);
@@ -48,11 +48,44 @@ HIND_INDEX = np.array([JOINT_NAMES.index(n) for n in ("RR_hip", "RR_knee", "RL_h
 _HIND_STATE_TO_GAIT = np.array([0, 2, 1, 3])  # (RR_hip, RL_hip, RR_knee, RL_knee) -> gait columns
 
 ORIGINAL_TICKS_PER_SECOND = 500.0  # the original's omega was in rad per 2 ms tick: [0, 0.03] = [0, 15] rad/s
-OMEGA_RANGE = (0.0, 15.0)
-GAIN_RANGE = (0.0, 0.1)
-DX_RANGE = (0.0, 0.05)
-A_OVER_OMEGA_RANGE = {"triangle": (8.0, 11.0), None: (0.0, 3.0)}
-AMPLITUDE_RANGE = {"triangle": (0.09, 2.0), None: (0.01, 0.2)}  # rad for Triangle, m (Line: rad) for the others
+
+
+@dataclass(frozen=True)
+class ThetaRanges:
+    """The ranges theta' lives in: what the optimisers search, the random first theta' draws from,
+    and every given theta' is checked against. (low, high) each; A_over_omega and the amplitude A
+    per gait key ("triangle", or None for the others)."""
+
+    omega: tuple[float, float]  # rad/s
+    gains: tuple[float, float]  # Kpp, Kdp, Kpy, Kdy
+    dx: tuple[float, float]  # m, step length
+    a_over_omega: Mapping  # A per omega in the original's units (A = A_over_omega * omega / 500)
+    amplitude: Mapping  # the clip of A: rad for Triangle (and Line), m for Sine and Rose
+
+
+THETA_RANGES = {
+    # paper section III-B and the original code (its omega in rad per 2 ms tick: [0, 0.03])
+    "paper": ThetaRanges(omega=(0.0, 15.0), gains=(0.0, 0.1), dx=(0.0, 0.05),
+                         a_over_omega={"triangle": (8.0, 11.0), None: (0.0, 3.0)},
+                         amplitude={"triangle": (0.09, 2.0), None: (0.01, 0.2)}),
+    # longer and quicker steps than the paper allows, for gaits a residual stabilises: dx to 0.12 m
+    # (an open-loop Sine walked 1.70 m in 20 s at dx 0.069 m) and omega to 25 rad/s; the rest as the paper
+    "wide": ThetaRanges(omega=(0.0, 25.0), gains=(0.0, 0.1), dx=(0.0, 0.12),
+                        a_over_omega={"triangle": (8.0, 11.0), None: (0.0, 3.0)},
+                        amplitude={"triangle": (0.09, 2.0), None: (0.01, 0.2)}),
+}
+DEFAULT_THETA_RANGES = "paper"
+_PAPER = THETA_RANGES[DEFAULT_THETA_RANGES]
+OMEGA_RANGE, GAIN_RANGE, DX_RANGE = _PAPER.omega, _PAPER.gains, _PAPER.dx  # the paper's, by name
+A_OVER_OMEGA_RANGE, AMPLITUDE_RANGE = _PAPER.a_over_omega, _PAPER.amplitude
+
+
+def theta_ranges(name: str) -> ThetaRanges:
+    """The named ranges of theta' (:data:`THETA_RANGES`); ValueError naming the valid ones."""
+    try:
+        return THETA_RANGES[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown theta' ranges {name!r}; choose from {', '.join(THETA_RANGES)}") from None
 
 # Front knee from front hip (the original): keeps the forearm tucked as the arm swings.
 _KNEE_BREAK_HIP, _KNEE_SLOPE_UPPER = -2.3022, -0.6354
@@ -77,14 +110,15 @@ def _gait_key(gait: str | None):
     return "triangle" if gait == "triangle" else None
 
 
-def theta_bounds(gait: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of theta' in :data:`THETA_NAMES` order for a gait (paper section III-B)."""
-    rho = A_OVER_OMEGA_RANGE[_gait_key(check_gait(gait))]
-    ranges = (rho, OMEGA_RANGE, GAIN_RANGE, GAIN_RANGE, GAIN_RANGE, GAIN_RANGE, DX_RANGE)
-    return np.array([r[0] for r in ranges]), np.array([r[1] for r in ranges])
+def theta_bounds(gait: str | None, ranges: str = DEFAULT_THETA_RANGES) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of theta' in :data:`THETA_NAMES` order for a gait (paper section III-B), in the named ranges."""
+    r = theta_ranges(ranges)
+    rho = r.a_over_omega[_gait_key(check_gait(gait))]
+    bounds = (rho, r.omega, r.gains, r.gains, r.gains, r.gains, r.dx)
+    return np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
 
 
-def as_theta(theta, gait: str | None = None) -> np.ndarray:
+def as_theta(theta, gait: str | None = None, ranges: str = DEFAULT_THETA_RANGES) -> np.ndarray:
     """theta' as an array in :data:`THETA_NAMES` order, from an array or a {name: value} mapping; range-checked."""
     if isinstance(theta, Mapping):
         unknown = sorted(set(theta) - set(THETA_NAMES))
@@ -100,12 +134,12 @@ def as_theta(theta, gait: str | None = None) -> np.ndarray:
         raise ValueError(f"theta must be {len(THETA_NAMES)} numbers, got {theta!r}") from None
     if array.shape != (len(THETA_NAMES),) or not np.all(np.isfinite(array)):
         raise ValueError(f"theta must be {len(THETA_NAMES)} finite numbers ({', '.join(THETA_NAMES)}), got {theta!r}")
-    low, high = theta_bounds(gait)
+    low, high = theta_bounds(gait, ranges)
     tol = 1e-9 * (1 + np.abs(high))
     bad = [f"{n}={v:g} not in [{lo:g}, {hi:g}]" for n, v, lo, hi, t in zip(THETA_NAMES, array, low, high, tol)
            if not lo - t <= v <= hi + t]
     if bad:
-        raise ValueError(f"theta out of range for gait {gait or 'none'}: {'; '.join(bad)}")
+        raise ValueError(f"theta out of range for gait {gait or 'none'} ({ranges} ranges): {'; '.join(bad)}")
     return np.clip(array, low, high)
 
 
@@ -113,22 +147,22 @@ def theta_dict(theta) -> dict[str, float]:
     return {name: float(v) for name, v in zip(THETA_NAMES, np.asarray(theta, float))}
 
 
-def mid_theta(gait: str | None) -> np.ndarray:
+def mid_theta(gait: str | None, ranges: str = DEFAULT_THETA_RANGES) -> np.ndarray:
     """theta' in the middle of its range: the default where none is given."""
-    low, high = theta_bounds(gait)
+    low, high = theta_bounds(gait, ranges)
     return (low + high) / 2
 
 
-def random_theta(gait: str | None, rng: np.random.Generator) -> np.ndarray:
+def random_theta(gait: str | None, rng: np.random.Generator, ranges: str = DEFAULT_THETA_RANGES) -> np.ndarray:
     """theta' drawn uniformly in its range (the paper's random initialisation)."""
-    low, high = theta_bounds(gait)
+    low, high = theta_bounds(gait, ranges)
     return rng.uniform(low, high)
 
 
-def gait_shape(gait: str | None, theta) -> GaitShape:
+def gait_shape(gait: str | None, theta, ranges: str = DEFAULT_THETA_RANGES) -> GaitShape:
     """The gait cycle's shape: A = clip(A_over_omega * omega / 500, A_min, A_max), omega, dx (paper section III-B; the original code)."""
     rho, omega, *_, dx = np.asarray(theta, float)
-    a_min, a_max = AMPLITUDE_RANGE[_gait_key(gait)]
+    a_min, a_max = theta_ranges(ranges).amplitude[_gait_key(gait)]
     amplitude = float(np.clip(rho * omega / ORIGINAL_TICKS_PER_SECOND, a_min, a_max))
     return GaitShape(amplitude=amplitude, omega=float(omega), dx=float(dx))
 
@@ -172,19 +206,22 @@ class BaseController:
 
     Args:
         gait: one of :data:`GAITS`, or None / "none" for PD balance only (hind legs hold the stance).
-        theta: theta' in :data:`THETA_NAMES` order or as a {name: value} mapping; None: the low end
-            of every range (no PD, the smallest and slowest gait).
+        theta: theta' in :data:`THETA_NAMES` order or as a {name: value} mapping; None: the middle
+            of every range.
         config: stance and front-leg options.
         params: the robot (stance geometry, hard limits).
         dt: physics tick, s.
+        ranges: the name of the ranges theta' lives in (:data:`THETA_RANGES`; the paper's by default).
 
     Use: :meth:`reset` with ``pitch_ref`` when the robot stands, then :meth:`step` once per policy
     step with the state read at its start; command the returned rows one per tick.
     """
 
     def __init__(self, gait: str | None = None, theta=None, config: BaseControllerConfig = BaseControllerConfig(),
-                 params: RobotParams = MINI_CHEETAH, dt: float = 0.002):
+                 params: RobotParams = MINI_CHEETAH, dt: float = 0.002, ranges: str = DEFAULT_THETA_RANGES):
         config.check_within(params)
+        theta_ranges(ranges)
+        self.ranges = ranges
         self.gait = check_gait(gait)
         self.config = config
         self.params = params
@@ -195,7 +232,7 @@ class BaseController:
         self._front_rest = np.array([config.front_abad, config.front_abad, config.front_hip, config.front_hip])
         self._abd_sign = np.array([1.0, -1.0 if config.abduction_mirrored else 1.0])
         self._gait = GaitGenerator(self.gait, self.geometry, dt, config.omega_min) if self.gait else None
-        self._theta = as_theta(mid_theta(self.gait) if theta is None else theta, self.gait)
+        self._theta = as_theta(mid_theta(self.gait, ranges) if theta is None else theta, self.gait, ranges)
         self._hind_low, self._hind_high = self._low[HIND_INDEX], self._high[HIND_INDEX]
         self._hind_stance = np.array([self.geometry.hip, self.geometry.knee, self.geometry.hip, self.geometry.knee])
         # the targets' constant part (hind abductions hold 0, the gait overwrites the hind
@@ -232,10 +269,10 @@ class BaseController:
 
     def set_theta(self, theta) -> None:
         """New theta': the PD gains act at once; A, omega and dx at the next gait-cycle boundary."""
-        self._theta = as_theta(theta, self.gait)
+        self._theta = as_theta(theta, self.gait, self.ranges)
         self._gains = tuple(float(v) for v in self._theta[2:6])
         if self._gait and self._gait.shape is not None:
-            self._gait.set_shape(gait_shape(self.gait, self._theta))
+            self._gait.set_shape(gait_shape(self.gait, self._theta, self.ranges))
 
     def stance_targets(self) -> np.ndarray:
         """The 12 joint targets of the bipedal stance this controller balances around."""
@@ -252,7 +289,7 @@ class BaseController:
         self._front_offset = [0.0] * 4
         self.limit_hit = False
         if self._gait:
-            self._gait.reset(gait_shape(self.gait, self._theta))
+            self._gait.reset(gait_shape(self.gait, self._theta, self.ranges))
 
     def balance_increments(self, rpy, omega_world) -> np.ndarray:
         """PD balance increments (FR_abad, FL_abad, FR_hip, FL_hip), rad, for one policy step (eqs. 4-5)."""

@@ -95,7 +95,8 @@ class DeployController:
             spec.gait, spec.theta, ResidualConfig.of(spec, spec.residual_scale),
             BaseControllerConfig(**_controller_config(spec.controller)), MINI_CHEETAH, spec.physics_dt,
             spec.ticks_per_step, spec.kp, spec.kd, spec.observation_low, spec.observation_high,
-            spec.observe_gait_state, progressive, safety.stop_seconds, base_controller=spec.base_controller)
+            spec.observe_gait_state, progressive, safety.stop_seconds, base_controller=spec.base_controller,
+            theta_ranges=spec.gait_ranges)
         self.schedule = self.walker.schedule
         self.fault: str | None = None
         self.stop_reason: str | None = None

@@ -67,6 +67,11 @@ class DeploySpec:
     def n_observation(self) -> int:
         return len(self.observation_names)
 
+    @property
+    def gait_ranges(self) -> str:
+        """The ranges the run's theta' lived in (exports made before they were named: the paper's)."""
+        return self.env.get("gait_ranges", "paper")
+
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -117,4 +122,4 @@ class DeploySpec:
             raise ValueError(f"{DEPLOY_FILE}: residual_form must be additive or integrated, got {self.residual_form!r}")
         from arrl.controllers.base_controller import as_theta
 
-        as_theta(self.theta, self.gait)  # names and ranges of theta'
+        as_theta(self.theta, self.gait, self.gait_ranges)  # names and ranges of theta'

@@ -34,12 +34,14 @@ import numpy as np
 
 from arrl import limits
 from arrl.controllers.base_controller import (
+    DEFAULT_THETA_RANGES,
     STATE_JOINT_INDEX,
     STATE_JOINTS,
     BaseController,
     BaseControllerConfig,
     as_theta,
     mid_theta,
+    theta_ranges,
 )
 from arrl.controllers.gaits import check_gait
 from arrl.envs import EPISODE_STEPS
@@ -61,6 +63,9 @@ class BipedalWalkConfig:
 
     gait: str | None = "sine"  # one of arrl.controllers.gaits.GAITS, or None / "none" (PD balance only)
     theta: tuple[float, ...] | None = None  # initial theta' (THETA_NAMES order); None: the middle of its ranges
+    # the ranges theta' lives in (arrl.controllers.base_controller.THETA_RANGES): "paper" (section III-B:
+    # omega <= 15 rad/s, dx <= 0.05 m), or "wide" (omega <= 25 rad/s, dx <= 0.12 m) for faster gaits
+    gait_ranges: str = DEFAULT_THETA_RANGES
     base_controller: bool = True  # False: pure RL (no gait, no PD; the agent drives all 8 joints)
     residual_scale: float | None = None  # weight of the policy in a'; None: 0.2 with the base controller, else 1
     hind_hips_only: bool = False  # 6-dim action without the hind knees (the original code)
@@ -119,8 +124,9 @@ class BipedalWalkConfig:
         for name in ("pitch_limit", "policy_dt", "hind_offset_limit", "hind_action_gain"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        theta_ranges(self.gait_ranges)
         if self.theta is not None:
-            as_theta(self.theta, gait)
+            as_theta(self.theta, gait, self.gait_ranges)
 
     @property
     def effective_residual_scale(self) -> float:
@@ -146,14 +152,14 @@ def walk_controller(config: BipedalWalkConfig, theta=None, progressive=None, sto
     """
     gait = config.gait if config.base_controller else None
     if theta is None:
-        theta = mid_theta(config.gait) if config.theta is None else config.theta
+        theta = mid_theta(config.gait, config.gait_ranges) if config.theta is None else config.theta
     high = observation_high(config)
     dt = config.model_options.timestep
     return WalkController(
-        gait, as_theta(theta, config.gait), ResidualConfig.of(config, config.effective_residual_scale),
+        gait, as_theta(theta, config.gait, config.gait_ranges), ResidualConfig.of(config, config.effective_residual_scale),
         config.controller, config.params, dt, max(1, int(round(config.policy_dt / dt))),
         config.model_options.default_kp, config.model_options.default_kd, -high, high, config.observe_gait_state,
-        progressive, stop_seconds, base_controller=config.base_controller)
+        progressive, stop_seconds, base_controller=config.base_controller, theta_ranges=config.gait_ranges)
 
 
 def reward_terms(config: BipedalWalkConfig, state, x_start: float, action, limit_hit: bool) -> dict:
@@ -192,7 +198,8 @@ class BipedalWalkEnv(gym.Env):
         self.gait = config.gait if config.base_controller else None
         self.base_controller_on = config.base_controller
         self.residual_scale = config.effective_residual_scale
-        self._theta = mid_theta(config.gait) if config.theta is None else as_theta(config.theta, config.gait)
+        self._theta = (mid_theta(config.gait, config.gait_ranges) if config.theta is None
+                       else as_theta(config.theta, config.gait, config.gait_ranges))
         n_action = 6 if config.hind_hips_only else 8
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_action,), np.float32)
         high = observation_high(config)
@@ -215,7 +222,7 @@ class BipedalWalkEnv(gym.Env):
 
     def set_theta(self, theta) -> None:
         """Use ``theta`` (array or {name: value}) from the next reset; ignored with the base controller off."""
-        self._theta = as_theta(theta, self.config.gait)
+        self._theta = as_theta(theta, self.config.gait, self.config.gait_ranges)
 
     def apply_theta_now(self) -> None:
         """Start the episode just reset over with the theta' set since (before its first step only):

@@ -52,10 +52,10 @@ def load_walker(policy_run: str | Path | None = None, params_file: str | Path | 
         return env.config, env.theta, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
     path = Path(params_file) if params_file is not None else DEFAULT_PARAMS
     from arrl.envs.bipedal import BipedalWalkConfig
-    from arrl.experiments.rollout import read_params_file
+    from arrl.experiments.rollout import read_params
 
-    gait, theta = read_params_file(path)
-    return BipedalWalkConfig(gait=gait), theta, None, {"source": str(path), "family": "base controller", "gait": gait}
+    gait, theta, ranges = read_params(path)
+    return BipedalWalkConfig(gait=gait, gait_ranges=ranges), theta, None, {"source": str(path), "family": "base controller", "gait": gait}
 
 
 class _Recorder:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.controllers.base_controller import as_theta, theta_dict
+from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, as_theta, theta_dict
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkConfig
 from arrl.experiments.rollout import RolloutConfig, run_rollout
@@ -62,7 +62,7 @@ class GaitSearchConfig:
         if not 0 < self.sigma <= 1:
             raise ValueError(f"sigma must be in (0, 1], got {self.sigma}")
         if self.theta0 is not None:
-            as_theta(self.theta0, self.gait)
+            as_theta(self.theta0, self.gait, self.env_kwargs.get("gait_ranges", DEFAULT_THETA_RANGES))
 
     def train_config(self) -> TrainConfig:
         """The trainer's pure black-box run of this search."""

@@ -20,14 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.controllers.base_controller import as_theta, mid_theta, random_theta, theta_dict
+from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, as_theta, mid_theta, random_theta, theta_dict
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkEnv
 from arrl.envs.episodes import run_episode, summarise
 
 
-def read_params_file(path: str | Path) -> tuple[str | None, np.ndarray]:
-    """(gait, theta') from a parameter file; ValueError naming the file and the problem."""
+def read_params(path: str | Path) -> tuple[str | None, np.ndarray]:
+    """(gait, theta', the name of its ranges) from a parameter file; ValueError naming the file and the problem."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
@@ -41,15 +41,25 @@ def read_params_file(path: str | Path) -> tuple[str | None, np.ndarray]:
         raise ValueError(f"params file {str(path)!r} must be an object with 'gait' and a 'theta' object")
     try:
         gait = check_gait(data["gait"])
-        return gait, as_theta(data["theta"], gait)
+        ranges = data.get("gait_ranges", DEFAULT_THETA_RANGES)
+        return gait, as_theta(data["theta"], gait, ranges), ranges
     except (TypeError, ValueError) as error:
         raise ValueError(f"params file {str(path)!r}: {error}") from None
 
 
-def write_params_file(path: str | Path, gait: str | None, theta, **extra) -> Path:
-    """Write a parameter file; ``extra`` keys (e.g. the command, the figures) go beside gait and theta."""
+def read_params_file(path: str | Path):
+    """(gait, theta') of :func:`read_params`."""
+    gait, theta, _ = read_params(path)
+    return gait, theta
+
+
+def write_params_file(path: str | Path, gait: str | None, theta, gait_ranges: str = DEFAULT_THETA_RANGES,
+                      **extra) -> Path:
+    """Write a parameter file; ``extra`` keys (e.g. the command, the figures) go beside gait and theta.
+    ``gait_ranges`` (the ranges theta' was searched in) is written where it is not the paper's."""
     path = Path(path)
-    body = {"gait": gait or "none", "theta": theta_dict(as_theta(theta, gait)), **extra}
+    named = {} if gait_ranges == DEFAULT_THETA_RANGES else {"gait_ranges": gait_ranges}
+    body = {"gait": gait or "none", "theta": theta_dict(as_theta(theta, gait, gait_ranges)), **named, **extra}
     path.write_text(json.dumps(body, indent=2) + "\n")
     return path
 
@@ -79,14 +89,18 @@ class RolloutConfig:
         if self.theta is not None:
             if self.random_theta:
                 raise ValueError("give theta or random_theta, not both")
-            as_theta(self.theta, self.gait)
+            as_theta(self.theta, self.gait, self.gait_ranges)
+
+    @property
+    def gait_ranges(self) -> str:
+        return self.env_kwargs.get("gait_ranges", DEFAULT_THETA_RANGES)
 
     def resolved_theta(self) -> np.ndarray:
         if self.random_theta:
-            return random_theta(self.gait, np.random.default_rng(self.seed))
+            return random_theta(self.gait, np.random.default_rng(self.seed), self.gait_ranges)
         if self.theta is not None:
-            return as_theta(self.theta, self.gait)
-        return mid_theta(self.gait)
+            return as_theta(self.theta, self.gait, self.gait_ranges)
+        return mid_theta(self.gait, self.gait_ranges)
 
 
 class _FirstEpisodeFilm:
@@ -146,4 +160,4 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
     }
 
 
-__all__ = ["RolloutConfig", "run_rollout", "read_params_file", "write_params_file"]
+__all__ = ["RolloutConfig", "run_rollout", "read_params", "read_params_file", "write_params_file"]

@@ -139,9 +139,9 @@ class TrainConfig:
     profile: str = "nominal"  # reality-gap profile of the training envs (nominal, randomised:R, ...)
     eval_profile: str = "nominal"  # profile of the evaluations that pick the best policy
     n_envs: int = 1  # training envs of the RL phase, one per subprocess when > 1 (unless env_workers says otherwise)
-    # subprocesses the training envs are spread over: None, one per env (a single env: the trainer's
-    # own process); 0, all in the trainer's process; k, k workers each stepping its share of the envs
-    # in turn (many envs on few cores: one message per worker and step)
+    # subprocesses the training envs are spread over: 0, all in the trainer's process; k, k workers each
+    # stepping its share of the envs in turn (many envs on few cores: one message per worker and step);
+    # None: one per env, a single env in the trainer's process (resolved so in config.json)
     env_workers: int | None = None
     episodes_per_update: int | None = None  # H: training episodes per optimiser step (None: the family's; pure
     # black-box: the episodes each theta' is scored on)
@@ -223,8 +223,10 @@ class TrainConfig:
                      "eval_episodes", "checkpoint_every", "n_envs"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.env_workers is not None and (isinstance(self.env_workers, bool) or not isinstance(self.env_workers, int)
-                                             or not 0 <= self.env_workers <= self.n_envs):
+        if self.env_workers is None and isinstance(self.n_envs, int):
+            self.env_workers = self.n_envs if self.n_envs > 1 else 0
+        if (isinstance(self.env_workers, bool) or not isinstance(self.env_workers, int)
+                or not 0 <= self.env_workers <= self.n_envs):
             raise ValueError(f"env_workers must be None or an integer in [0, n_envs = {self.n_envs}], "
                              f"got {self.env_workers!r}")
         if self.checkpoint_minutes is not None and not self.checkpoint_minutes > 0:
@@ -253,7 +255,7 @@ class TrainConfig:
             from arrl.controllers.base_controller import as_theta
 
             try:
-                self.theta0 = tuple(map(float, as_theta(self.theta0, self.gait)))
+                self.theta0 = tuple(map(float, as_theta(self.theta0, self.gait, self.env_kwargs.gait_ranges)))
             except (TypeError, ValueError) as error:
                 raise ValueError(f"theta0 must be 'random', 'middle' or theta' values: {error}") from None
         # config.json says everything a run used: no "null" for a value chosen later
@@ -343,6 +345,36 @@ PRESETS = {
         #    10/10 progressively without them, 0/10 and 0/10 with them; seeds 1 and 2 still fell
         #    there (README, three seeds).
         "env_kwargs": {"progressive_starts": 0.5, "observe_gait_state": True, "distance_weight": 2.0},
+    },
+    # The paper's own method at its full budget (section IV-A: TD3 + CMAES on Rose, 3e6 RL env steps,
+    # the additive residual), on the randomised robot, at FastTD3's pace on 2 cores: 16 envs over 2
+    # worker processes, one (256, 256) TD3 update of batch 256 per 16 env steps (the paper: one per step,
+    # 3e6 updates, hours on a CPU). ARRL starts as the quick preset does, from the black-box warm start's
+    # walking gait (800 episodes on the nominal robot, its 5 finalists), holding it for the RL phase's
+    # first 800 episodes, then CMA with H = 3: from the paper's random first theta' every episode falls
+    # within a second. Pure RL and pure black-box runs of this preset drop the warm start.
+    "paper-budget": {
+        "agent": "td3",
+        "optimiser": "cmaes",
+        "gait": "rose",
+        "residual_form": "additive",
+        "profile": "randomised:0.1",
+        "eval_profile": "randomised:0.1",
+        "steps": 3_000_000,
+        "n_envs": 16,
+        "env_workers": 2,
+        "episodes_per_update": 3,
+        "optimiser_warmup_episodes": 800,
+        "optimiser_sigma": 0.5,
+        "optimiser_restarts": 3,
+        "bb_warmstart_episodes": 800,
+        "bb_warmstart_profile": "nominal",
+        "bb_warmstart_episodes_per_update": 2,
+        "bb_warmstart_finalists": 5,
+        "eval_every": 100_000,
+        "checkpoint_every": 100_000,
+        "rl": {"net_arch": (256, 256), "batch_size": 256, "learning_starts": 10_000, "updates_per_env_step": 0.0625},
+        "env_kwargs": {"observe_gait_state": True},
     },
 }
 

@@ -157,19 +157,20 @@ class Trainer:
 
     def _fresh(self) -> None:
         c = self.config
-        if c.theta0 == "random":
-            theta0 = random_theta(c.gait, np.random.default_rng(c.seed))  # the paper: initial theta' random in range
+        ranges = c.env_kwargs.gait_ranges
+        if c.theta0 == "random":  # the paper: initial theta' random in range
+            theta0 = random_theta(c.gait, np.random.default_rng(c.seed), ranges)
         else:  # "middle": the optimiser starts at the centre of its unit cube
             theta0 = None if c.theta0 == "middle" else np.asarray(c.theta0, float)
         optimiser = None
         if c.optimiser != "none":
-            low, high = theta_bounds(c.gait)
+            low, high = theta_bounds(c.gait, ranges)
             optimiser = ThetaOptimiser(c.optimiser, low, high, c.resolved_budget(), seed=c.seed, theta0=theta0,
                                        sigma=c.optimiser_sigma, restarts=c.optimiser_restarts)
         warm = c.bb_warmstart_episodes > 0
         episodes_per_update = c.bb_warmstart_episodes_per_update if warm else c.episodes_per_update
         self.scheduler = ThetaScheduler(
-            optimiser, mid_theta(c.gait) if theta0 is None else theta0, episodes_per_update=episodes_per_update,
+            optimiser, mid_theta(c.gait, ranges) if theta0 is None else theta0, episodes_per_update=episodes_per_update,
             warmup_episodes=0 if warm else c.optimiser_warmup_episodes, fitness=c.fitness, fall_penalty=c.fall_penalty)
         self.counters = _Counters(next_eval=c.eval_every, next_checkpoint=c.checkpoint_every, warmstart_done=not warm)
         if warm or c.family == "bb":

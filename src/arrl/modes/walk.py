@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arrl.controllers.base_controller import (
+    DEFAULT_THETA_RANGES,
     STATE_JOINT_INDEX,
     THETA_NAMES,
     BaseController,
@@ -67,8 +68,8 @@ class ResidualConfig:
 class _RampedBaseController(BaseController):
     """pi_theta' whose gait generator draws amplitude ``fraction * A`` (progressive deployment)."""
 
-    def __init__(self, gait, theta, config, params, dt):
-        super().__init__(gait, theta, config, params, dt)
+    def __init__(self, gait, theta, config, params, dt, ranges):
+        super().__init__(gait, theta, config, params, dt, ranges)
         if self._gait is not None:
             self._gait = RampedGait(self.gait, self.geometry, dt, config.omega_min, stance=self._hind_stance)
 
@@ -88,13 +89,15 @@ class WalkController:
         observe_gait_state: the observation carries the hind offsets and the gait clock.
         progressive: None for direct deployment, else the ramps of paper eqs. 8-9.
         stop_seconds: s of the graceful stop.
+        theta_ranges: the name of the ranges theta' lives in (the paper's by default).
     """
 
     def __init__(self, gait: str | None, theta, residual: ResidualConfig, controller: BaseControllerConfig,
                  params: RobotParams, dt: float, ticks_per_step: int, kp: float, kd: float,
                  observation_low, observation_high, observe_gait_state: bool = False,
-                 progressive: ProgressiveConfig | None = None, stop_seconds: float = 2.0, base_controller: bool = True):
-        self.base = _RampedBaseController(gait if base_controller else None, None, controller, params, dt)
+                 progressive: ProgressiveConfig | None = None, stop_seconds: float = 2.0, base_controller: bool = True,
+                 theta_ranges: str = DEFAULT_THETA_RANGES):
+        self.base = _RampedBaseController(gait if base_controller else None, None, controller, params, dt, theta_ranges)
         self.gait = self.base.gait
         self.residual = residual
         self.ticks_per_step = int(ticks_per_step)
@@ -108,7 +111,7 @@ class WalkController:
         self._obs_high = np.asarray(observation_high, np.float32)
         self._stop_seconds = float(stop_seconds)
         self.schedule = DeploymentSchedule(progressive, self.step_s, stop_seconds)
-        self.theta = as_theta(theta, self.gait) if base_controller else np.zeros(len(THETA_NAMES))
+        self.theta = as_theta(theta, self.gait, theta_ranges) if base_controller else np.zeros(len(THETA_NAMES))
         self._base_on = base_controller
         self._stance = self.base.stance_targets()
         self._action = np.zeros(N_ACTION)
@@ -121,7 +124,7 @@ class WalkController:
     def set_theta(self, theta) -> None:
         """theta' from the next :meth:`start` on (ignored with the base controller off)."""
         if self._base_on:
-            self.theta = as_theta(theta, self.gait)
+            self.theta = as_theta(theta, self.gait, self.base.ranges)
 
     def set_progressive(self, progressive: ProgressiveConfig | None) -> None:
         """Direct (None) or progressive deployment from the next :meth:`start` on."""

@@ -112,7 +112,7 @@ class SweepSpec:
     seeds: tuple[int, ...] = tuple(range(PAPER_TRIALS))  # one trial per method and seed
     grid: tuple[GridBlock, ...] = PAPER_GRID
     overrides: dict = field(default_factory=dict)  # TrainConfig fields (nested "rl") for every trial
-    cpus_per_trial: int | None = None  # cores one trial uses (Ray's CPU request); None: its env workers (else n_envs)
+    cpus_per_trial: int | None = None  # cores one trial uses (Ray's CPU request); None: its env workers (at least 1)
 
     def __post_init__(self):
         if self.preset not in PRESETS:
@@ -160,7 +160,7 @@ class SweepSpec:
 
     def cpus(self, trial: Trial) -> int:
         config = self.train_config(trial)
-        return self.cpus_per_trial or (config.n_envs if config.env_workers is None else max(1, config.env_workers))
+        return self.cpus_per_trial or max(1, config.env_workers)
 
     def to_dict(self) -> dict:
         return {"preset": self.preset, "steps": self.steps, "seeds": list(self.seeds),
