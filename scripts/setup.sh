@@ -10,5 +10,6 @@ fi
 # torch first and pinned: an unpinned torch pulls a multi-GB CUDA build (a CPU wheel is on disk here)
 .venv/bin/python -m pip install --quiet torch==2.13.0
 # ray: the sweep's Ray backend is tested against a local instance (tests/test_sweep.py);
-# lcm: the LCM bridge is tested over LCM's in-process memq:// bus (tests/test_lcm_bridge.py)
-.venv/bin/python -m pip install --quiet -e ".[dev,ray,lcm]"
+# lcm: the LCM bridge is tested over LCM's in-process memq:// bus (tests/test_lcm_bridge.py);
+# docs: the docs site is built with mkdocs --strict (tests/test_docs.py)
+.venv/bin/python -m pip install --quiet -e ".[dev,ray,lcm,docs]"
