@@ -40,7 +40,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_deploy)
 
     p = subparsers.add_parser(
-        "deployment-table", help="progressive against direct deployment on the evaluation profiles (README table)",
+        "deployment-table", help="progressive against direct deployment on the evaluation profiles (docs/deployment.md)",
         description="For each run folder or theta' file (assets/theta/*.json: pure black-box, zero residual) and "
                     "each profile: return, distance and falls deployed directly and progressively (paper eqs. 8-9), "
                     "on the same seeds.")

@@ -88,9 +88,9 @@ class BipedalWalkConfig:
     # eqs. 8-9, ProgressiveConfig's, with the start delay below) instead of at full weight: the residual also learns to
     # take over from the states a progressive deployment reaches (the trainer's RL envs only)
     progressive_starts: float = 0.0
-    # s of PD balance before A ramps in those starts (as the deployment's --start-delay). The quick
-    # preset trains with the original's 0.4 s and deploys best with 2 s: training with 2 s measured
-    # worse on randomised:0.1 and nominal (README, "From simulation to a robot")
+    # s of PD balance before A ramps in those starts (as the deployment's --start-delay): the original's
+    # 0.4 s, though a deployment waits 2 s, because residuals trained with 2 s fall more often on
+    # randomised:0.1 and nominal (docs/results/deployment.md)
     progressive_start_delay_s: float = ORIGINAL_START_DELAY_S
     controller: BaseControllerConfig = BaseControllerConfig()  # stance and front-leg options of pi_theta'
     params: RobotParams = MINI_CHEETAH  # the robot (a perturbed copy gives a perturbed robot)

@@ -9,7 +9,7 @@
   :func:`arrl.experiments.evaluate.evaluate_run` under progressive deployment;
 - :func:`deployment_table`: for runs and theta' files, direct (the policy and pi_theta' as trained:
   :func:`~arrl.envs.episodes.run_episodes`) beside progressive deployment on each profile
-  (``arrl deployment-table``, the README's table), with :func:`paired_falls`: the episodes that
+  (``arrl deployment-table``; its tables: docs/results/deployment.md), with :func:`paired_falls`: the episodes that
   fell under one deployment only, and how likely as many progressive-only falls are if both were
   equally safe (one-sided exact McNemar test).
 
@@ -186,7 +186,7 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
 
 
 def table_markdown(rows: list[dict]) -> str:
-    """The table as Markdown (README section "From simulation to a robot")."""
+    """The table as Markdown (as in docs/results/deployment.md)."""
     lines = ["| policy | profile | direct return | direct distance (m) | direct falls | progressive return | "
              "progressive distance (m) | progressive falls (after the ramps) | progressive stops | "
              "fell only direct / only progressive (p) |",

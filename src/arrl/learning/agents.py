@@ -55,7 +55,7 @@ class RLConfig:
     # perturbed copies played for candidate_episodes episodes with its mean action, no action noise
     n_delta: int = 8  # ARS: random directions per iteration
     # ARS: directions kept for the step; None: the better half, n_delta // 2 (Mania et al.'s b < N), resolved
-    # so in config.json. The quick preset's figures with --agent ars were measured with 4 of 8
+    # so in config.json (the quick preset: 4 of 8)
     n_top: int | None = None
     delta_std: float = 0.03  # ARS: std of a weight perturbation
     candidate_episodes: int = 1  # ARS: episodes per candidate (the training envs play different candidates side by side)

@@ -291,24 +291,24 @@ PRESETS = {
     # episodes, plain TD3 on one env, the nominal robot, and the paper's additive residual
     # a' = pi_theta + pi_theta' (section III-C; the original code's integrated form is --residual-form integrated).
     "paper": {"residual_form": "additive", "profile": "nominal", "n_envs": 1},
-    # Sized for 30 minutes on 2 cores (docs/learning.md, README "Training" for the figures).
+    # Sized for 30 minutes on 2 cores (docs/training.md; figures: docs/results/training.md).
     # 1. A pure black-box warm start on the nominal robot (zero RL action, at simulator speed):
     #    400 CMA steps, each theta' scored on 2 resets, from three CMA-ES side by side with a wide
-    #    first step (the fast Rose gaits lie on a narrow ridge of omega and A). On the randomised
-    #    robot the same search settles on standing still, which never falls. Its 5 best run from
-    #    every reset; the agent starts from the best that never fell.
-    # 2. ARRL on the randomised robot: sb3-contrib's ARS, a linear residual searched in its weights
-    #    (no noise in any step's joint targets: the fast gaits fall under PPO's action noise) over
-    #    2 envs in subprocesses, each playing a candidate's episode whole, the paper's additive
-    #    residual, a zero-initialised policy. The policy sees the gait clock (sin, cos of the cycle
-    #    phase), so a linear residual can shape each stride, and eq. 3's distance term counts
-    #    twice: the gait is at the paper's bounds of dx and omega, and the residual is what can walk
-    #    faster. With PPO, or ARS without clock and weight, no seed walked 1.5 m on nominal
-    #    (README, "Training"). For its first 800 episodes theta' holds the warm start's choice (a
-    #    residual learns while the gait under it stands still: residual policy learning's fixed base).
-    #    Then the same CMA continues with H = 3, told only returns of episodes that ran with its
-    #    candidate. The integrated form turns any noise into a random walk of the hind offsets.
-    #    PPO's settings stay for --agent ppo (the preset's agent until 2026-12-19).
+    #    first step, because the fast Rose gaits lie on a narrow ridge of omega and A. It searches the
+    #    nominal robot because on the randomised one a fall costs more than walking earns, and the
+    #    search settles on standing still. Its 5 best run from every reset; the agent starts from the
+    #    best that never fell.
+    # 2. ARRL on the randomised robot: sb3-contrib's ARS, a linear residual searched in its weights,
+    #    so that no step's joint targets carry exploration noise (the fast gaits fall under it), over
+    #    2 envs in subprocesses, each playing a candidate's episode whole; the paper's additive
+    #    residual (the integrated form turns noise into a random walk of the hind offsets); a
+    #    zero-initialised policy. The policy sees the gait clock (sin, cos of the cycle phase), so a
+    #    linear residual can shape each stride, and eq. 3's distance term counts twice: the warm
+    #    start's gait sits at the paper's bounds of dx and omega, so walking faster is the residual's
+    #    job. For its first 800 episodes theta' holds the warm start's choice, so the residual learns
+    #    over a fixed base (as in residual policy learning); then the same CMA continues with H = 3,
+    #    told only returns of episodes that ran with its candidate. The ``rl`` values below are PPO's,
+    #    used by --agent ppo; ARS takes its own defaults (learning/agents.py).
     "quick": {
         "agent": "ars",
         "optimiser": "cmaes",
@@ -330,10 +330,8 @@ PRESETS = {
         "checkpoint_every": 100_000,
         "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
         # 3. Half the RL phase's training episodes start under progressive deployment's ramps (paper
-        #    eqs. 8-9): the residual also learns the states a progressive start passes through.
-        #    Measured on the preset before its hold, seed 0 on low_friction: 7/10 falls directly and
-        #    10/10 progressively without them, 0/10 and 0/10 with them; seeds 1 and 2 still fell
-        #    there (README, three seeds).
+        #    eqs. 8-9), so the residual also learns from the states a progressive start passes through
+        #    (docs/learning.md, progressive starts).
         "env_kwargs": {"progressive_starts": 0.5, "observe_gait_state": True, "distance_weight": 2.0},
     },
 }

@@ -4,7 +4,7 @@ ARS explores in parameter space: each iteration perturbs the policy's weights in
 random directions, plays each perturbed policy's *mean* action for whole episodes, and steps
 along the directions whose +/- pair differed most in return. No noise is added to any step's
 joint targets. That matters here: the fast hind gaits fall under per-step action noise of std
-0.08 (README, "Why not 1.5 m on nominal"), so PPO and TD3 learn a residual that is safe under
+0.08 (docs/results/training-history.md, "Why PPO did not walk 1.5 m"), so PPO and TD3 learn a residual that is safe under
 their own exploration, which is a slower walk, not the best deterministic one.
 
 What differs from sb3-contrib's loop (the search itself, its directions, steps and update, does not):

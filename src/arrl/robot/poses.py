@@ -13,7 +13,7 @@ from arrl.robot.attitude import matrix_from_rpy, quat_from_matrix
 QUADRUPED_STANCE_LEG = (0.0, -0.8, 1.6)  # abad, hip, knee (holds 10 s at 0.29 m, tests/test_stance.py)
 BIPED_KNEE = -1.0  # the bipedal stance from the standing equation with knee -1 rad
 BIPED_FRONT_LEG = (0.0, -np.pi / 2, 0.998)  # the original: front legs at the end of the stand-up
-DEFAULT_K = 0.51  # CoM fraction along the torso that centres it over the equivalent foot (README, model notes)
+DEFAULT_K = 0.51  # CoM fraction along the torso that centres it over the equivalent foot (docs/model.md)
 
 
 @dataclass(frozen=True)
