@@ -7,9 +7,12 @@ import sys
 import sysconfig
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.integration  # builds a wheel and a venv
 def test_wheel_runs_the_demo_and_registers_the_env_outside_the_tree(tmp_path):
     source = tmp_path / "source"  # a copy: building leaves build/ and *.egg-info beside the sources
     shutil.copytree(ROOT, source, symlinks=True, ignore=shutil.ignore_patterns(

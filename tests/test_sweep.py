@@ -267,6 +267,7 @@ def ray_instance():
     ray.shutdown()
 
 
+@pytest.mark.integration  # a local Ray instance; the default suite sweeps through the local pool (above)
 def test_ray_backend_runs_one_task_per_trial_then_reports(tmp_path, capsys, ray_instance):
     """2 methods x 2 seeds (pure TD3, pure TBPSA) as Ray tasks of one CPU each."""
     toml = sweep_file(tmp_path, [("td3", "none", "rose"), ("none", "tbpsa", "rose")])
