@@ -29,6 +29,17 @@ def _nav_pages(nav) -> list[str]:
     return pages
 
 
+def _markdown_tables(text: str) -> int:
+    """How many tables a Markdown text holds (header separator lines outside code fences)."""
+    count, fenced = 0, False
+    for line in text.splitlines():
+        if line.lstrip().startswith("```"):
+            fenced = not fenced
+        elif not fenced and re.match(r"\s*\|\s*:?-{3}", line):
+            count += 1
+    return count
+
+
 @pytest.fixture(scope="module")
 def mkdocs():
     return pytest.importorskip("mkdocs", reason="mkdocs is not installed (pip install -e '.[docs]')")
@@ -51,6 +62,13 @@ def test_docs_site_builds_strict_with_every_page_and_the_api_reference(mkdocs, t
     assert "ModeMachine" in modes and modes.count('class="doc doc-heading"') > 20
     for package in ("robot", "sim", "robots", "controllers", "modes", "envs", "learning", "deploy", "experiments"):
         assert f"api/{package}.md" in nav, package
+    # every Markdown table of every page is an HTML table (a table indented as GitHub reads it but
+    # Python-Markdown does not would come out as a code block)
+    sources = {p: p.relative_to(ROOT / "docs") for p in (ROOT / "docs").rglob("*.md")}
+    sources[README] = Path("index.md")
+    for source, rel in sources.items():
+        page = tmp_path / "site" / (rel.parent if rel.name == "index.md" else rel.with_suffix("")) / "index.html"
+        assert page.read_text().count("<table>") == _markdown_tables(source.read_text()), rel
     # the home page is the README, with its picture
     home = (tmp_path / "site" / "index.html").read_text()
     assert 'src="images/demo-walk.png"' in home and (tmp_path / "site" / "images" / "demo-walk.png").exists()
