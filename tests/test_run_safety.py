@@ -105,11 +105,13 @@ def kill_chain(tmp_path: Path, config_file: Path, points: list[tuple], expect_rc
     return landed, out
 
 
-def _sigkill_points(rng) -> list[tuple]:
-    """Kill points for the chain of SIGKILLs; counts are per process: each one resumes the previous
-    one's newest complete checkpoint. Warm-start points first while episodes remain, then the RL
-    phase's, then the clock's."""
-    return [
+@pytest.mark.integration  # 16 processes; the default suite's SIGKILL and resume: tests/test_train.py
+def test_sigkill_at_random_moments_of_every_phase_and_of_checkpoint_writes(tmp_path):
+    config_file = write_config(tmp_path, steps=1500, bb_warmstart_episodes=10)
+    reference = straight_run(tmp_path, config_file)
+    rng = np.random.default_rng(0)
+    # counts are per process: each one resumes the previous one's newest complete checkpoint
+    points = [  # warm-start points first while episodes remain, then the RL phase's, then the clock's
         ("failpoint", "bb-episode:2"),  # the warm start, between episodes
         ("failpoint", "checkpoint-files:1"),  # files written, no manifest yet
         ("failpoint", "checkpoint-commit:1"),  # renamed into place, 'latest' not yet updated
@@ -126,24 +128,9 @@ def _sigkill_points(rng) -> list[tuple]:
         ("after", float(rng.uniform(0.5, 3.0)), signal.SIGKILL),  # wherever the clock lands in the run
         ("after", float(rng.uniform(0.5, 3.0)), signal.SIGKILL),
     ]
-
-
-# the default suite's chain: one kill in the warm start, one in a checkpoint write, one in the RL
-# phase (indices into _sigkill_points); the integration suite runs all 15
-SHORT_CHAIN = (0, 2, 7)
-
-
-@pytest.mark.parametrize("chain", [pytest.param("short"), pytest.param("full", marks=pytest.mark.integration)])
-def test_sigkill_at_random_moments_of_every_phase_and_of_checkpoint_writes(tmp_path, chain):
-    config_file = write_config(tmp_path, steps=1500, bb_warmstart_episodes=10)
-    reference = straight_run(tmp_path, config_file)
-    points = _sigkill_points(np.random.default_rng(0))
-    if chain == "short":
-        points = [points[i] for i in SHORT_CHAIN]
     landed, out = kill_chain(tmp_path, config_file, points, expect_rc=(-signal.SIGKILL, 0))
     failpoints = [p for p in landed if p["point"][0] == "failpoint"]
-    expected = sum(p[0] == "failpoint" for p in points)
-    assert len(failpoints) == expected and all(p["rc"] == -signal.SIGKILL for p in failpoints), landed
+    assert len(failpoints) == 13 and all(p["rc"] == -signal.SIGKILL for p in failpoints), landed
     assert {"warmstart", "rl"} <= {p["phase"] for p in failpoints}, landed
     assert_same_metrics(out, reference)
 
