@@ -1,6 +1,6 @@
 """The docs site builds with ``mkdocs build --strict`` (every link and anchor resolves, every page
 is in the nav, the API reference renders from the docstrings), and every ``arrl`` command and
-``--flag`` the README names exists in the CLI."""
+``--flag`` the README and docs/ name exists in the CLI."""
 
 import argparse
 import re
@@ -92,8 +92,8 @@ _ARRL = re.compile(r"(?:^|[\s(])arrl ([a-z][a-z0-9-]*)(.*)")
 
 
 def readme_commands(text: str) -> list[str]:
-    """Every ``arrl ...`` command line of the README: each line of a bash code block, and each
-    inline code span (the commands table, the text)."""
+    """Every ``arrl ...`` command line of a Markdown page (the README, docs/): each line of a bash
+    code block, and each inline code span (the commands table, the text)."""
     found, block = [], None
     for line in text.splitlines():
         if line.startswith("```"):
@@ -132,6 +132,13 @@ def test_every_arrl_command_and_flag_in_the_readme_exists_in_the_cli():
     commands = readme_commands(README.read_text())
     names = {_ARRL.search(c).group(1) for c in commands}
     assert names == set(cli_commands())  # and the README names every command the CLI has
+    assert cli_problems(commands) == []
+
+
+def test_every_arrl_command_and_flag_in_the_docs_exists_in_the_cli():
+    pages = sorted((ROOT / "docs").rglob("*.md"))
+    commands = [c for page in pages for c in readme_commands(page.read_text())]
+    assert len(commands) > 50
     assert cli_problems(commands) == []
 
 
