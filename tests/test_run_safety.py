@@ -105,6 +105,7 @@ def kill_chain(tmp_path: Path, config_file: Path, points: list[tuple], expect_rc
     return landed, out
 
 
+@pytest.mark.integration  # 16 processes; the default suite's SIGKILL and resume: tests/test_train.py
 def test_sigkill_at_random_moments_of_every_phase_and_of_checkpoint_writes(tmp_path):
     config_file = write_config(tmp_path, steps=1500, bb_warmstart_episodes=10)
     reference = straight_run(tmp_path, config_file)
@@ -134,6 +135,7 @@ def test_sigkill_at_random_moments_of_every_phase_and_of_checkpoint_writes(tmp_p
     assert_same_metrics(out, reference)
 
 
+@pytest.mark.integration  # 12 interrupted processes; the default suite signals a whole process group (below)
 def test_sigint_and_sigterm_checkpoint_then_stop_and_the_run_resumes(tmp_path):
     config_file = write_config(tmp_path, agent="ppo", n_envs=2, steps=1600, checkpoint_every=160,
                                bb_warmstart_episodes=10, rl={"n_steps": 40, "batch_size": 20, "net_arch": [8, 8]})
@@ -180,7 +182,7 @@ def _children(pid: int) -> int:
     return count
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.integration)])
 def test_a_signal_to_the_whole_process_group_still_checkpoints_then_stops(tmp_path, sig):
     """Ctrl-C, Slurm's scancel and `kill -- -PGID` signal the env workers too: they must outlive it
     until the trainer has written its checkpoint."""
