@@ -116,7 +116,7 @@ def _rehash(folder: Path) -> None:
 
     manifest = json.loads((folder / "manifest.json").read_text())
     for name in manifest["files"]:
-        manifest["files"][name]["sha256"] = sha256_file(folder / name)
+        manifest["files"][name] = {"sha256": sha256_file(folder / name), "bytes": (folder / name).stat().st_size}
     (folder / "manifest.json").write_text(json.dumps(manifest))
 
 
@@ -132,11 +132,14 @@ def _nan_weight(folder: Path) -> None:
     onnx.save(model, str(folder / "policy.onnx"))
 
 
-def _wrong_shape(folder: Path) -> None:
+def _wrong_shape(folder: Path) -> None:  # a valid spec of a 20-entry observation, beside a 14-input actor
+    from arrl.deploy.spec import GAIT_STATE_NAMES
+
     spec = json.loads((folder / "deploy.json").read_text())
-    spec["observation_names"] = spec["observation_names"] + ["extra"]
-    spec["observation_low"] = spec["observation_low"] + [-1.0]
-    spec["observation_high"] = spec["observation_high"] + [1.0]
+    spec["observe_gait_state"] = spec["env"]["observe_gait_state"] = True
+    spec["observation_names"] = spec["observation_names"] + list(GAIT_STATE_NAMES)
+    spec["observation_low"] = spec["observation_low"] + [-1.0] * 6
+    spec["observation_high"] = spec["observation_high"] + [1.0] * 6
     (folder / "deploy.json").write_text(json.dumps(spec))
 
 

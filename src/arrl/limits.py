@@ -1,5 +1,7 @@
 """What a command may ask of the robot: the one table of bounds that the CLI states in ``--help``
-and refuses beyond (exit code 2), and that the experiment configs check for library callers.
+and refuses beyond (exit code 2), and that the experiment configs and the export schema
+(:mod:`arrl.deploy.spec`) check for library callers. Every command that takes seconds, episodes,
+seeds or counts takes them in these bounds (docs/limits.md lists them).
 
 Speeds, rates and pushes are what the convex-MPC trot was measured to follow or survive
 (docs/limits.md); durations bound a run's wall time; image sizes stay inside the GL framebuffer.
@@ -50,3 +52,10 @@ TRAIN_STEPS = Limit(1, 1_000_000_000, integer=True)  # env steps of a training r
 TRAIN_ENVS = Limit(1, 64, integer=True)  # training envs (one subprocess each)
 START_DELAY = Limit(0.0, 20.0, "s")  # progressive deployment: PD balance alone before A ramps (an episode is 20 s)
 BACK_OFF = Limit(0.0, 0.01, "per tick")  # A / A_set lowered per 2 ms tick while the gate fails (0.01: 1 to 0 in 0.2 s)
+RESIDUAL_SCALE = Limit(0.0, 1.0)  # weight of the policy in a' = scale * pi + pi_theta' (paper section III-C; 1: pure RL)
+ACTION_GAIN = Limit(0.0, 3.2, "rad per unit action")  # a unit action moves a joint target at most about half a turn
+POLICY_DT = Limit(0.002, 0.1, "s")  # control period (0.02: the paper's 50 Hz)
+PHYSICS_DT = Limit(0.0001, 0.002, "s")  # leg-controller tick: the simulator's at most the original's 2 ms
+DEPLOY_SECONDS = Limit(0.02, 600.0, "s")  # time limit of one deployment, then the graceful stop
+SWEEP_SEEDS = Limit(1, 1000, integer=True)  # trials per method of a sweep (seeds 0..K-1)
+WORKERS = Limit(1, 1024, integer=True)  # trials run or evaluated at once

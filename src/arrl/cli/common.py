@@ -6,7 +6,9 @@ import argparse
 import json
 import math
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 from arrl.limits import Limit
@@ -43,6 +45,28 @@ def writable_path(value: str, suffixes: tuple[str, ...] = ()) -> Path:
     return path
 
 
+def writable_folder(value: str, option: str = "--out", room_bytes: int = 0) -> Path:
+    """An output folder (new or existing) that can be written, with ``room_bytes`` free: tried with a
+    real file (permission bits do not stop root; a read-only mount does), before any work."""
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise CliError(f"{option} {value!r} is a file; name a folder")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise CliError(f"{option} {value!r}: {str(existing)!r} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+        free = shutil.disk_usage(existing).free
+    except OSError as error:
+        raise CliError(f"{option} {value!r} cannot be written ({error.strerror or error})") from None
+    if free < room_bytes:
+        raise CliError(f"{option} {value!r}: {free / 1e6:.1f} MB free, {room_bytes / 1e6:.0f} MB needed")
+    return path
+
+
 def bounded(limit: Limit):
     """An argparse type for a number in ``limit`` (argparse names the option in its error)."""
     def parse(value: str):
@@ -64,26 +88,6 @@ def bounded(limit: Limit):
 def with_limit(text: str, limit: Limit) -> str:
     """Help text that states the accepted range."""
     return f"{text} (in {limit})".replace("%", "%%")
-
-
-def positive_float(value: str) -> float:
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {value!r}") from None
-    if not (number > 0 and math.isfinite(number)):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {value!r}")
-    return number
-
-
-def positive_int(value: str) -> int:
-    try:
-        number = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {value!r}") from None
-    if number <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value!r}")
-    return number
 
 
 def _plain(value):

@@ -6,7 +6,11 @@ import sys
 import time
 from pathlib import Path
 
-from arrl.cli.common import CliError, add_progressive_options, emit, positive_float, positive_int, progressive_config
+from arrl import limits
+from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
+                             writable_folder)
+
+EXPORT_ROOM_BYTES = 10_000_000  # an export is a (128, 128) MLP and two JSON files: well under 1 MB
 
 
 def register(subparsers) -> None:
@@ -33,9 +37,11 @@ def register(subparsers) -> None:
     p.add_argument("--progressive", action="store_true", help="progressive deployment: ramp A, then the residual "
                                                               "(paper eqs. 8-9)")
     add_progressive_options(p)
-    p.add_argument("--seconds", type=positive_float,
-                   help="time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)")
-    p.add_argument("--seed", type=int, default=0, help="sim: seed of the episode")
+    p.add_argument("--seconds", type=bounded(limits.DEPLOY_SECONDS),
+                   help=with_limit("time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)",
+                                   limits.DEPLOY_SECONDS))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0,
+                   help=with_limit("sim: seed of the episode", limits.SEED))
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deploy)
 
@@ -47,8 +53,10 @@ def register(subparsers) -> None:
     p.add_argument("sources", nargs="+", metavar="RUN_OR_THETA", help="run folders and theta' JSON files")
     p.add_argument("--profile", action="append", dest="profiles",
                    help="profile (repeatable; default: the fixed evaluation profiles)")
-    p.add_argument("--episodes", type=positive_int, default=5)
-    p.add_argument("--seed", type=int, default=12345, help="seed of the first episode")
+    p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5,
+                   help=with_limit("episodes per source, profile and deployment", limits.EPISODES))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=12345,
+                   help=with_limit("seed of the first episode", limits.SEED))
     add_progressive_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deployment_table)
@@ -57,6 +65,7 @@ def register(subparsers) -> None:
 def cmd_export(args) -> int:
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
+    writable_folder(args.out, "--out", room_bytes=EXPORT_ROOM_BYTES)
     from arrl.experiments.export import export_run
 
     manifest = export_run(args.run, args.out, command=" ".join(["arrl", *sys.argv[1:]]) if sys.argv[1:] else None)

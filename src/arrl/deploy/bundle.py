@@ -3,8 +3,10 @@
 :func:`load_export` checks, in order, and raises :class:`ExportError` (one line) at the first failure:
 
 1. the three files exist (``policy.onnx``, ``deploy.json``, ``manifest.json``);
-2. every file's SHA-256 matches the manifest (nothing changed after ``arrl export``);
-3. ``deploy.json`` is a complete :class:`~arrl.deploy.spec.DeploySpec` with consistent shapes;
+2. ``manifest.json`` is a manifest (:func:`~arrl.deploy.spec.check_manifest`) and every file's
+   size and SHA-256 match it (nothing changed after ``arrl export``);
+3. ``deploy.json`` is a complete :class:`~arrl.deploy.spec.DeploySpec`, every field typed, shaped,
+   finite and in its physical range on the robot (:meth:`~arrl.deploy.spec.DeploySpec.check`);
 4. the ONNX graph's weights are all finite, its input is (batch, n_obs) and its output (batch, n_action);
 5. the actor maps a probe batch (the observation bounds and their middle) to finite actions.
 """
@@ -18,11 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.deploy.spec import MANIFEST_FILE, POLICY_FILE, DEPLOY_FILE, DeploySpec
+from arrl.deploy.spec import DEPLOY_FILE, MANIFEST_FILE, POLICY_FILE, DeploySpec, check_manifest
 
 
 class ExportError(ValueError):
     """A malformed export; the message is one line naming the folder, the file and the fault."""
+
+
+def one_line(error: BaseException) -> str:
+    return " ".join(str(error).split())
 
 
 def sha256_file(path: str | Path) -> str:
@@ -36,13 +42,15 @@ def sha256_file(path: str | Path) -> str:
 class OnnxPolicy:
     """The exported actor under onnxruntime: one observation (n_obs,) -> one action (n_action,) float32."""
 
-    def __init__(self, path: str | Path, n_observation: int, n_action: int):
+    def __init__(self, path: str | Path | bytes, n_observation: int, n_action: int):
+        """``path``: the ONNX file, or its bytes."""
         import onnxruntime
 
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = 1  # a (128, 128) MLP: threads only add jitter to a 50 Hz loop
         options.inter_op_num_threads = 1
-        self.session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        model = path if isinstance(path, bytes) else str(path)
+        self.session = onnxruntime.InferenceSession(model, options, providers=["CPUExecutionProvider"])
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if len(inputs) != 1 or len(outputs) != 1:
             raise ValueError(f"{POLICY_FILE} must have one input and one output, has {len(inputs)} and {len(outputs)}")
@@ -73,12 +81,12 @@ class Export:
     manifest: dict
 
 
-def _check_weights_finite(path: Path) -> None:
+def _check_weights_finite(model_bytes: bytes) -> None:
     """Every initializer (weight, bias) of the graph is finite; NaN or inf would reach the joints."""
     import onnx
     from onnx import numpy_helper
 
-    model = onnx.load(str(path))
+    model = onnx.load_model_from_string(model_bytes)
     for tensor in model.graph.initializer:
         values = numpy_helper.to_array(tensor)
         if values.dtype.kind == "f" and not np.all(np.isfinite(values)):
@@ -96,27 +104,31 @@ def load_export(folder: str | Path) -> Export:
         if not (folder / name).is_file():
             raise ExportError(f"{where}: missing {name}")
     try:
-        manifest = json.loads((folder / MANIFEST_FILE).read_text())
-        hashes = manifest["files"]
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise ExportError(f"{where}: {MANIFEST_FILE} is not a manifest ({error})") from None
+        manifest = check_manifest(json.loads((folder / MANIFEST_FILE).read_text(encoding="utf-8")), folder)
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ExportError(f"{where}: {MANIFEST_FILE} is not JSON ({error})") from None
+    except ValueError as error:
+        raise ExportError(f"{where}: {error}") from None
     for name in (POLICY_FILE, DEPLOY_FILE):
-        expected = (hashes.get(name) or {}).get("sha256") if isinstance(hashes, dict) else None
-        if expected is None:
-            raise ExportError(f"{where}: {MANIFEST_FILE} has no hash for {name}")
+        expected = manifest["files"][name]["sha256"]
         actual = sha256_file(folder / name)
         if actual != expected:
             raise ExportError(f"{where}: {name} does not match its manifest hash (sha256 {actual[:12]}..., "
                               f"manifest {expected[:12]}...): changed after export")
     try:
-        spec = DeploySpec.from_dict(json.loads((folder / DEPLOY_FILE).read_text()))
-        _check_weights_finite(folder / POLICY_FILE)
-        policy = OnnxPolicy(folder / POLICY_FILE, spec.n_observation, spec.action_dim)
-    except json.JSONDecodeError as error:
+        spec = DeploySpec.from_dict(json.loads((folder / DEPLOY_FILE).read_text(encoding="utf-8")))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise ExportError(f"{where}: {DEPLOY_FILE} is not JSON ({error})") from None
+    except ValueError as error:
+        raise ExportError(f"{where}: {one_line(error)}") from None
+    try:
+        # the graph as bytes read here: onnxruntime opening the path itself fails on a non-ASCII
+        # folder under a non-UTF-8 locale
+        model_bytes = (folder / POLICY_FILE).read_bytes()
+        _check_weights_finite(model_bytes)
+        policy = OnnxPolicy(model_bytes, spec.n_observation, spec.action_dim)
     except Exception as error:  # onnx/onnxruntime raise their own types for a broken graph
-        message = " ".join(str(error).split())
-        raise ExportError(f"{where}: {message[:300]}") from None
+        raise ExportError(f"{where}: {one_line(error)[:300]}") from None
     low, high = np.asarray(spec.observation_low), np.asarray(spec.observation_high)
     probe = np.stack([low, high, (low + high) / 2]).astype(np.float32)
     actions = policy.batch(probe)

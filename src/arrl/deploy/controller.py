@@ -86,10 +86,11 @@ class DeployController:
 
     def __init__(self, spec: DeploySpec, policy: Policy, progressive: ProgressiveConfig | None = None,
                  safety: SafetyConfig = SafetyConfig()):
+        spec.check(MINI_CHEETAH)  # a spec built in code is held to what a deploy.json is
         self.spec = spec
         self.policy = policy
         self.safety = safety
-        self.limits = CommandLimits.from_spec(spec, safety.damping_kd)
+        self.limits = CommandLimits.from_spec(spec, MINI_CHEETAH, safety.damping_kd)  # never wider than the robot's
         self.n_ticks = spec.ticks_per_step
         self.walker = WalkController(
             spec.gait, spec.theta, ResidualConfig.of(spec, spec.residual_scale),

@@ -28,6 +28,10 @@ class SimulatedRobot:
                                    residual_scale=spec.residual_scale, residual_form=spec.residual_form,
                                    profile=spec.trained_profile if profile is None else profile, **env_kwargs)
         self.env = BipedalWalkEnv(config)
+        if abs(self.env.sim.dt - spec.physics_dt) > 1e-12 or self.env.ticks_per_step != spec.ticks_per_step:
+            self.env.close()
+            raise ValueError(f"deploy.json: physics_dt {spec.physics_dt:g} s, {spec.ticks_per_step} ticks per step; the "
+                             f"simulator ticks {self.env.sim.dt:g} s, {self.env.ticks_per_step} per step")
         if spec.base_controller:
             self.env.set_theta(spec.theta)
         self.spec = spec

@@ -7,7 +7,7 @@ An export folder (``arrl export``) has three files:
   observation layout, the profile the policy was trained on);
 - ``manifest.json``: SHA-256 of both files, library versions and the command that made it.
 
-This module is numpy-only; :mod:`arrl.deploy.bundle` reads and checks a folder.
+This module needs numpy and the controllers, not the simulator (but for the env's field list); :mod:`arrl.deploy.bundle` reads and checks a folder.
 """
 
 from __future__ import annotations
@@ -16,10 +16,22 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from arrl import limits
+from arrl.controllers.base_controller import BaseControllerConfig, as_theta
+from arrl.controllers.gaits import GAITS
+from arrl.limits import Limit
+from arrl.modes.walk import RESIDUAL_FORMS
+from arrl.robot.interface import CommandLimits
+from arrl.robot.params import JOINT_NAMES, MINI_CHEETAH, RobotParams
+from arrl.typed import check_fields, conform, field_types
+
 FORMAT_VERSION = 1
 POLICY_FILE = "policy.onnx"
 DEPLOY_FILE = "deploy.json"
 MANIFEST_FILE = "manifest.json"
+EXPORT_TOLERANCE = 1e-5  # max |ONNX - SB3| of an action on the export's check batch
+# the observation's entries past the env's own when it observes the gait state
+GAIT_STATE_NAMES = ("RR_hip_offset", "RL_hip_offset", "RR_knee_offset", "RL_knee_offset", "gait_sin", "gait_cos")
 
 
 @dataclass(frozen=True)
@@ -71,50 +83,185 @@ class DeploySpec:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "DeploySpec":
-        """The spec of a ``deploy.json`` mapping; ValueError (one line) on a missing, unknown or malformed field."""
+    def from_dict(cls, data) -> "DeploySpec":
+        """The spec of a ``deploy.json`` mapping, every field typed and ranged (:meth:`check`);
+        ValueError naming the first bad field (one line)."""
         if not isinstance(data, dict):
-            raise ValueError(f"{DEPLOY_FILE} must hold a JSON object")
-        names = [f.name for f in fields(cls)]
-        missing = [n for n in names if n not in data]
-        unknown = sorted(set(data) - set(names))
-        if missing or unknown:
-            raise ValueError(f"{DEPLOY_FILE}: missing fields {missing}, unknown fields {unknown}")
+            raise ValueError(f"{DEPLOY_FILE} must hold a JSON object, got {type(data).__name__}")
+        missing = [f.name for f in fields(cls) if f.name not in data]
+        if missing:
+            raise ValueError(f"{DEPLOY_FILE}: missing fields {', '.join(missing)}")
         if data["format_version"] != FORMAT_VERSION:
             raise ValueError(f"{DEPLOY_FILE}: format_version {data['format_version']!r}, this runtime reads {FORMAT_VERSION}")
-        values = dict(data)
-        for name in ("observation_names",):
-            values[name] = tuple(values[name])
-        for name in ("observation_low", "observation_high", "torque_limits"):
-            values[name] = tuple(float(v) for v in values[name])
-        values["joint_limits"] = tuple(tuple(float(v) for v in pair) for pair in values["joint_limits"])
-        spec = cls(**values)
+        spec = cls(**check_fields(cls, data, f"{DEPLOY_FILE}: "))
         spec.check()
         return spec
 
-    def check(self) -> None:
-        """Shapes and values the runtime relies on; ValueError naming the first bad one."""
+    def check(self, params: RobotParams = MINI_CHEETAH) -> None:
+        """Every field in its physical range on the robot ``params``; ValueError naming the first bad one.
+
+        Types first (a hand-built spec is held to them as a file is), then ranges: what the robot's
+        parameters allow (joint ranges, torque limits), what :class:`CommandLimits` bounds the gains
+        to, and the shapes the policy and the observation need."""
+        where = f"{DEPLOY_FILE}: "
+        for name, hint in field_types(type(self)).items():
+            conform(getattr(self, name), hint, f"{where}{name}")
+        for name, limit in RANGES.items():
+            try:
+                limit.check(f"{where}{name}", getattr(self, name))
+            except ValueError as error:
+                source = RANGE_SOURCES.get(name)
+                raise ValueError(f"{error} ({source})" if source else str(error)) from None
+        ratio = self.policy_dt / self.physics_dt
+        if abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ValueError(f"{where}policy_dt {self.policy_dt:g} s must be a whole number of physics_dt "
+                             f"{self.physics_dt:g} s ticks")
+        if self.gait is not None and self.gait not in GAITS:
+            raise ValueError(f"{where}gait must be one of {', '.join(GAITS)} or null, got {self.gait!r}")
+        if self.residual_form not in RESIDUAL_FORMS:
+            raise ValueError(f"{where}residual_form must be one of {', '.join(RESIDUAL_FORMS)}, got {self.residual_form!r}")
+        expected = observation_names(self.observe_gait_state)
+        if self.observation_names != expected:
+            at = next((i for i, (a, b) in enumerate(zip(self.observation_names, expected)) if a != b),
+                      min(len(expected), len(self.observation_names)))
+            raise ValueError(f"{where}observation_names must be the runtime's {len(expected)} names for "
+                             f"observe_gait_state {str(self.observe_gait_state).lower()}; entry {at} is "
+                             f"{(list(self.observation_names) + [None])[at]!r}, the runtime's "
+                             f"{(list(expected) + [None])[at]!r}")
         n = self.n_observation
         low, high = np.asarray(self.observation_low, float), np.asarray(self.observation_high, float)
         if low.shape != (n,) or high.shape != (n,):
-            raise ValueError(f"{DEPLOY_FILE}: observation_low/high must have {n} entries (one per observation name), "
+            raise ValueError(f"{where}observation_low/high must have {n} entries (one per observation name), "
                              f"got {low.shape[0]} and {high.shape[0]}")
-        if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low < high)):
-            raise ValueError(f"{DEPLOY_FILE}: observation bounds must be finite with low < high")
-        if self.action_dim not in (6, 8) or self.action_dim != (6 if self.hind_hips_only else 8):
-            raise ValueError(f"{DEPLOY_FILE}: action_dim must be 6 (hind_hips_only) or 8, got {self.action_dim}")
-        limits = np.asarray(self.joint_limits, float)
-        torques = np.asarray(self.torque_limits, float)
-        if limits.shape != (12, 2) or not np.all(limits[:, 0] < limits[:, 1]):
-            raise ValueError(f"{DEPLOY_FILE}: joint_limits must be 12 (low, high) pairs with low < high")
-        if torques.shape != (12,) or not np.all(torques > 0):
-            raise ValueError(f"{DEPLOY_FILE}: torque_limits must be 12 positive numbers")
-        for name in ("residual_scale", "policy_dt", "physics_dt", "kp", "kd", "pitch_limit", "hind_offset_limit"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise ValueError(f"{DEPLOY_FILE}: {name} must be a finite number >= 0, got {value!r}")
-        if self.residual_form not in ("additive", "integrated"):
-            raise ValueError(f"{DEPLOY_FILE}: residual_form must be additive or integrated, got {self.residual_form!r}")
-        from arrl.controllers.base_controller import as_theta
+        if not np.all(low < high):
+            raise ValueError(f"{where}observation_low must lie below observation_high, entry by entry")
+        if self.action_dim != (6 if self.hind_hips_only else 8):
+            raise ValueError(f"{where}action_dim must be 6 (hind_hips_only) or 8, got {self.action_dim}")
+        _check_joint_limits(f"{where}joint_limits", self.joint_limits, params)
+        _check_torque_limits(f"{where}torque_limits", self.torque_limits, params)
+        try:
+            as_theta(self.theta, self.gait)  # names and ranges of theta'
+        except ValueError as error:
+            raise ValueError(f"{where}{error}") from None
+        self._check_controller(where)
+        self._check_env(where)
+        for name, value in self.source.items():
+            conform(value, str | int | None, f"{where}source.{name}")
 
-        as_theta(self.theta, self.gait)  # names and ranges of theta'
+    def _check_controller(self, where: str) -> None:
+        values = check_fields(BaseControllerConfig, self.controller, f"{where}controller.")
+        try:
+            config = BaseControllerConfig(**values)
+            config.check_within(MINI_CHEETAH)
+        except ValueError as error:
+            raise ValueError(f"{where}controller.{error}") from None
+
+    def _check_env(self, where: str) -> None:
+        """The env settings the simulator robot is built with: BipedalWalkConfig fields of the right
+        type, agreeing with the spec's own copy of a setting."""
+        # the env's fields are the simulator's: imported here so that this module stays numpy-only
+        from arrl.envs.bipedal import BipedalWalkConfig
+
+        own = ("gait", "base_controller", "residual_scale", "residual_form", "profile", "theta", "controller",
+               "params", "model_options")
+        clash = sorted(set(self.env) & set(own))
+        if clash:
+            raise ValueError(f"{where}env must not set {', '.join(clash)} (the spec's own fields)")
+        values = check_fields(BipedalWalkConfig, self.env, f"{where}env.")
+        for name, value in values.items():
+            if name in field_types(type(self)) and value != getattr(self, name):
+                raise ValueError(f"{where}env.{name} {value!r} contradicts {name} {getattr(self, name)!r}")
+
+
+# The physical range of each number of a spec: the robot's limits, the command limits, the simulator's tick
+RANGES = {
+    "residual_scale": limits.RESIDUAL_SCALE,
+    "front_action_gain": limits.ACTION_GAIN,
+    "hind_action_gain": limits.ACTION_GAIN,
+    "hind_offset_gain": limits.ACTION_GAIN,
+    "hind_offset_limit": Limit(0.0, np.pi, "rad"),
+    "action_dim": Limit(6, 8, integer=True),
+    "policy_dt": limits.POLICY_DT,
+    "physics_dt": limits.PHYSICS_DT,
+    "kp": Limit(0.0, CommandLimits.max_kp, "N m/rad"),
+    "kd": Limit(0.0, CommandLimits.max_kd, "N m s/rad"),
+    "pitch_limit": Limit(0.01, np.pi / 2, "rad"),
+}
+RANGE_SOURCES = {"kp": "the command limits' max_kp", "kd": "the command limits' max_kd",
+                 "physics_dt": "the simulator's and the leg controller's tick",
+                 "policy_dt": "the control period"}
+
+
+def _check_joint_limits(name: str, value, params: RobotParams) -> None:
+    limits_ = np.asarray(value, float)
+    hard = params.joint_ranges
+    if limits_.shape != hard.shape:
+        raise ValueError(f"{name} must be {len(hard)} (low, high) pairs, got {limits_.shape[0]}")
+    for i, ((low, high), (hard_low, hard_high)) in enumerate(zip(limits_, hard)):
+        if not (hard_low - 1e-9 <= low < high <= hard_high + 1e-9):
+            raise ValueError(f"{name}[{i}] ({JOINT_NAMES[i]}) must satisfy {hard_low:g} <= low < high <= "
+                             f"{hard_high:g} rad (the robot's hard range), got [{low:g}, {high:g}]")
+
+
+def _check_torque_limits(name: str, value, params: RobotParams) -> None:
+    torques = np.asarray(value, float)
+    robot = params.torque_limits
+    if torques.shape != robot.shape:
+        raise ValueError(f"{name} must be {len(robot)} numbers, got {torques.shape[0]}")
+    for i, (torque, most) in enumerate(zip(torques, robot)):
+        if not 0 < torque <= most + 1e-9:
+            raise ValueError(f"{name}[{i}] ({JOINT_NAMES[i]}) must be in (0, {most:g}] N m (the robot's torque "
+                             f"limit), got {torque:g}")
+
+
+def observation_names(observe_gait_state: bool) -> tuple[str, ...]:
+    """The runtime's observation, in order (what the env observed in training)."""
+    from arrl.envs.bipedal import OBSERVATION_NAMES  # see _check_env
+
+    return OBSERVATION_NAMES + (GAIT_STATE_NAMES if observe_gait_state else ())
+
+
+def check_manifest(manifest, folder) -> dict:
+    """``manifest.json``'s fields typed: format_version, the two files' SHA-256 (64 hex digits) and
+    sizes, the record of how it was made; ValueError naming the first bad field."""
+    from pathlib import Path
+
+    where = f"{MANIFEST_FILE}: "
+    if not isinstance(manifest, dict):
+        raise ValueError(f"{MANIFEST_FILE} must hold a JSON object, got {type(manifest).__name__}")
+    missing = [name for name in MANIFEST_FIELDS if name not in manifest and name != "check"]
+    if missing:
+        raise ValueError(f"{where}missing fields {', '.join(missing)}")
+    unknown = sorted(set(manifest) - set(MANIFEST_FIELDS))
+    if unknown:
+        raise ValueError(f"{where}unknown fields {', '.join(unknown)}")
+    for name, hint in MANIFEST_FIELDS.items():
+        if name in manifest:
+            conform(manifest[name], hint, f"{where}{name}")
+    if manifest["format_version"] != FORMAT_VERSION:
+        raise ValueError(f"{where}format_version {manifest['format_version']!r}, this runtime reads {FORMAT_VERSION}")
+    files = manifest["files"]
+    if sorted(files) != sorted((POLICY_FILE, DEPLOY_FILE)):
+        raise ValueError(f"{where}files must list {POLICY_FILE} and {DEPLOY_FILE}, lists {sorted(files)}")
+    for name, entry in files.items():
+        entry_where = f"{where}files.{name}"
+        if not isinstance(entry, dict) or sorted(entry) != ["bytes", "sha256"]:
+            raise ValueError(f"{entry_where} must be {{\"sha256\": ..., \"bytes\": ...}}, got {entry!r}")
+        digest, size = entry["sha256"], conform(entry["bytes"], int, f"{entry_where}.bytes")
+        if not (isinstance(digest, str) and len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)):
+            raise ValueError(f"{entry_where}.sha256 must be 64 hexadecimal digits, got {digest!r}")
+        actual = (Path(folder) / name).stat().st_size
+        if size != actual:
+            raise ValueError(f"{entry_where}.bytes {size} but the file has {actual}: changed after export")
+    for name in ("command", "created_utc"):
+        conform(manifest[name], str, f"{where}{name}")
+    if "check" in manifest:
+        check = manifest["check"]
+        diff = conform(check.get("max_abs_diff"), float, f"{where}check.max_abs_diff")
+        if not 0 <= diff < EXPORT_TOLERANCE:
+            raise ValueError(f"{where}check.max_abs_diff {diff:g} is past the export's tolerance {EXPORT_TOLERANCE:g}")
+    return manifest
+
+
+MANIFEST_FIELDS = {"format_version": int, "created_utc": str, "command": str, "files": dict, "versions": dict,
+                   "run": dict, "onnx": dict, "check": dict}  # check: added once the ONNX actor matched SB3's

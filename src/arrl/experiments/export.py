@@ -21,11 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.deploy.spec import FORMAT_VERSION, MANIFEST_FILE, POLICY_FILE, DEPLOY_FILE, DeploySpec
+from arrl.deploy.spec import (DEPLOY_FILE, EXPORT_TOLERANCE, FORMAT_VERSION, MANIFEST_FILE, POLICY_FILE, DeploySpec,
+                              observation_names)
 
 ONNX_OPSET = 17
-GAIT_STATE_NAMES = ("RR_hip_offset", "RL_hip_offset", "RR_knee_offset", "RL_knee_offset", "gait_sin", "gait_cos")
-EXPORT_TOLERANCE = 1e-5  # max |ONNX - SB3| of an action on the check batch
 
 
 def _actor_module(model, n_obs: int, n_action: int):
@@ -71,10 +70,9 @@ def _actor_module(model, n_obs: int, n_action: int):
 def deploy_spec(config, env, run: Path | str) -> DeploySpec:
     """The spec of the env a run (``config``) trained in, with the env's theta' (``env.theta``)."""
     from arrl.controllers.base_controller import theta_dict
-    from arrl.envs.bipedal import OBSERVATION_NAMES
 
     c = env.config
-    names = OBSERVATION_NAMES + (GAIT_STATE_NAMES if c.observe_gait_state else ())
+    names = observation_names(c.observe_gait_state)
     space = env.observation_space
     params = c.params
     return DeploySpec(

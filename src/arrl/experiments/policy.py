@@ -23,7 +23,8 @@ def load_run_config(run: str | Path) -> TrainConfig:
 
 def load_best(run: str | Path, profile: str | None = None):
     """(config, env with the best theta', policy or None) of a run folder; the env runs on
-    ``profile`` (None: the run's training profile)."""
+    ``profile`` (None: the run's training profile). Policy None only for a pure black-box run (agent
+    "none"): a run with an agent whose ``best/agent.zip`` is missing is refused, naming the file."""
     run = Path(run)
     config = load_run_config(run)
     best = run / "best" / "theta.json"
@@ -38,7 +39,11 @@ def load_best(run: str | Path, profile: str | None = None):
     except (KeyError, TypeError, ValueError) as error:
         raise ValueError(f"{best}: no valid theta' ({type(error).__name__}: {error})") from None
     policy = None
-    if (run / "best" / "agent.zip").exists():
+    agent_file = run / "best" / "agent.zip"
+    if config.agent != "none" and not agent_file.is_file():  # else its policy would pass for a zero residual
+        raise ValueError(f"{agent_file} is missing: the best policy of this {config.agent} run is gone "
+                         "(its best/theta.json alone is no policy)")
+    if agent_file.is_file():
         from arrl.learning.agents import resolve_agent_class
         from arrl.envs.episodes import sb3_policy
 

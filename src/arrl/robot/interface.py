@@ -145,8 +145,16 @@ class CommandLimits:
     damping_kd: float = 1.0  # N m s/rad: the damping command's tau = -kd qd
 
     @classmethod
-    def from_spec(cls, spec, damping_kd: float = 1.0) -> "CommandLimits":
-        return cls(np.asarray(spec.joint_limits, float), np.asarray(spec.torque_limits, float), damping_kd=damping_kd)
+    def from_spec(cls, spec, params: "RobotParams", damping_kd: float = 1.0) -> "CommandLimits":
+        """An export's limits intersected with the robot's own (``params``): never wider than the robot's,
+        whatever the export says."""
+        joints = np.asarray(spec.joint_limits, float)
+        hard = params.joint_ranges
+        low, high = np.maximum(joints[:, 0], hard[:, 0]), np.minimum(joints[:, 1], hard[:, 1])
+        torques = np.minimum(np.asarray(spec.torque_limits, float), params.torque_limits)
+        if not (np.all(np.isfinite(low)) and np.all(low < high) and np.all(np.isfinite(torques)) and np.all(torques > 0)):
+            raise ValueError("the export's joint or torque limits leave no command within the robot's")
+        return cls(np.stack([low, high], axis=1), torques, damping_kd=damping_kd)
 
     def damping(self, n_ticks: int = 1, q: np.ndarray | None = None) -> LegCommand:
         """Zero-torque damping: kp 0, tau_ff 0, kd ``damping_kd``; q_des the (clipped) measured angles."""
