@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from arrl.cli.main import main
@@ -246,3 +247,22 @@ def test_sigterm_on_a_long_command_exits_143_with_one_line():
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 143 and err.strip() == "arrl: terminated" and out == ""
+
+
+@pytest.mark.parametrize("action", [np.zeros(3), np.zeros((2, 8)), np.full(8, np.nan), np.r_[np.zeros(7), np.inf],
+                                    "forward", [0.0] * 7 + [None]],
+                         ids=["3 entries", "a batch", "NaN", "inf", "a string", "a None"])
+def test_the_env_refuses_an_action_it_cannot_step(action):
+    """A misshapen or non-finite action raises before anything moves: the episode goes on from where it was."""
+    from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv
+
+    env = BipedalWalkEnv(BipedalWalkConfig(max_steps=20))
+    env.reset(seed=0)
+    before = env.robot.true_state()
+    with pytest.raises(ValueError, match="action must"):
+        env.step(action)
+    after = env.robot.true_state()
+    assert np.array_equal(before.q, after.q) and before.time == after.time  # the robot did not move
+    obs, reward, terminated, truncated, _ = env.step(np.zeros(8))
+    assert np.isfinite(reward) and np.all(np.isfinite(obs)) and not terminated
+    env.close()

@@ -43,6 +43,7 @@ from arrl.controllers.base_controller import (
 )
 from arrl.controllers.gaits import check_gait
 from arrl.envs import EPISODE_STEPS
+from arrl.envs.actions import checked_action
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
 from arrl.modes.walk import RESIDUAL_FORMS, ResidualConfig, WalkController
 from arrl.robot.model import ModelOptions
@@ -296,6 +297,7 @@ class BipedalWalkEnv(gym.Env):
         return {"transition_success": result.success, "transition_duration": result.duration}
 
     def step(self, action):
+        action = checked_action(action, self.action_space)  # a misshapen or non-finite action raises
         c = self.config
         targets, _ = self.walker.step(self._state, action)
         self.robot.send(self.walker.command(targets))
