@@ -45,6 +45,14 @@ def files(tmp_path_factory) -> dict:
     (root / "scale.json").write_text(json.dumps({"residual_scale": 0.2}))
     (root / "bad-env.json").write_text(json.dumps({"env_kwargs": {"max_steps": "long"}}))
     (root / "theta-env.json").write_text(json.dumps({"env_kwargs": {"theta": [0.1]}}))
+    for name, text in {"rl-fast.json": '{"rl": {"learning_rate": "fast"}}', "rl-5.json": '{"rl": 5}',
+                       "eval-nan.json": '{"eval_every": NaN}', "penalty-inf.json": '{"fall_penalty": Infinity}',
+                       "seed-true.json": '{"seed": true}', "env-5.json": '{"env_kwargs": 5}',
+                       "net-arch.json": '{"rl": {"net_arch": [64, "wide"]}}', "scale-5.json": '{"residual_scale": 5}',
+                       "often.toml": 'grid = "paper"\n[overrides]\neval_every = "often"\n',
+                       "rl-fast.toml": 'grid = "paper"\n[overrides]\nrl = {learning_rate = "fast"}\n',
+                       "no-grid.toml": 'seeds = 1\n'}.items():
+        (root / name).write_text(text)
     (root / "a-file").write_text("I am a file")
     (root / "empty-dir").mkdir()
     return {"root": root, "run": run, "broken_config": broken_config, "foreign_config": foreign_config,
@@ -138,6 +146,32 @@ CASES = [
     ("evaluate", "--run", "{foreign_config}"),
     ("evaluate", "--run", "{broken_best}"),
     ("evaluate", "--run", "{garbage_csv}"),
+    # configs typed at the door (file, key): before any env is built or folder made
+    ("train", "--config", "{root}/rl-fast.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/rl-5.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/eval-nan.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/penalty-inf.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/seed-true.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/env-5.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/net-arch.json", "--out", "{root}/t6"),
+    ("train", "--config", "{root}/scale-5.json", "--out", "{root}/t6"),
+    ("train", "--agent", "nosuchmod:Foo", "--out", "{root}/t6"),
+    ("train", "--agent", "os:system", "--out", "{root}/t6"),
+    ("train", "--agent", "arrl.limits:Limit", "--out", "{root}/t6"),
+    ("train", "--out", "/proc/arrl-run"),  # no folder can be made there, not even by root
+    ("sweep", "{root}/often.toml", "--out", "{root}/s1"),
+    ("sweep", "{root}/rl-fast.toml", "--out", "{root}/s1"),
+    ("sweep", "{root}/no-grid.toml", "--out", "{root}/s1"),
+    ("sweep", "paper", "--seeds", "1e9", "--out", "{root}/s1"),
+    # one bound table: seconds, episodes, seeds and counts alike in every command
+    ("evaluate", "--run", "{run}", "--episodes", "1e8"),
+    ("evaluate", "--run", "{run}", "--seed", "-1"),
+    ("deployment-table", "{run}", "--episodes", "1e8"),
+    ("deployment-table", "{run}", "--seed", "-1"),
+    ("deployment-table", "{run}", "--seed", "1e20"),
+    ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--episodes", "1e8"),
+    ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--seed", "-1"),
+    ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--workers", "0"),
     # demo
     ("demo", "--walk-seconds", "0"),
     ("demo", "--walk-seconds", "1e9"),
@@ -161,10 +195,43 @@ def test_bad_input_gives_one_line_and_exit_2(files, capsys, argv):
     assert "Traceback" not in err
 
 
+# what the one line must name: the key and its file, the option, the class
+NAMED = {
+    ("train", "--config", "{root}/rl-fast.json", "--out", "{root}/t6"): ("rl-fast.json", "rl.learning_rate"),
+    ("train", "--config", "{root}/rl-5.json", "--out", "{root}/t6"): ("rl-5.json", "rl must be a table"),
+    ("train", "--config", "{root}/eval-nan.json", "--out", "{root}/t6"): ("eval-nan.json", "eval_every"),
+    ("train", "--config", "{root}/penalty-inf.json", "--out", "{root}/t6"): ("penalty-inf.json", "fall_penalty"),
+    ("train", "--config", "{root}/seed-true.json", "--out", "{root}/t6"): ("seed-true.json", "seed"),
+    ("train", "--config", "{root}/env-5.json", "--out", "{root}/t6"): ("env-5.json", "env_kwargs"),
+    ("train", "--config", "{root}/net-arch.json", "--out", "{root}/t6"): ("net-arch.json", "rl.net_arch[1]"),
+    ("train", "--config", "{root}/scale-5.json", "--out", "{root}/t6"): ("scale-5.json", "residual_scale"),
+    ("train", "--agent", "nosuchmod:Foo", "--out", "{root}/t6"): ("nosuchmod:Foo",),
+    ("train", "--agent", "os:system", "--out", "{root}/t6"): ("os:system", "not a class"),
+    ("train", "--agent", "arrl.limits:Limit", "--out", "{root}/t6"): ("arrl.limits:Limit", "learn"),
+    ("train", "--out", "/proc/arrl-run"): ("--out", "cannot be written"),
+    ("sweep", "{root}/often.toml", "--out", "{root}/s1"): ("often.toml", "overrides.eval_every"),
+    ("sweep", "{root}/rl-fast.toml", "--out", "{root}/s1"): ("rl-fast.toml", "overrides.rl.learning_rate"),
+    ("sweep", "{root}/no-grid.toml", "--out", "{root}/s1"): ("no-grid.toml", "no grid"),
+    ("evaluate", "--run", "{run}", "--episodes", "1e8"): ("--episodes", "[1, 10000]"),
+    ("deployment-table", "{run}", "--episodes", "1e8"): ("--episodes", "[1, 10000]"),
+    ("deployment-table", "{run}", "--seed", "-1"): ("--seed", "[0, 4294967295]"),
+    ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--episodes", "1e8"): ("--episodes",),
+}
+
+
+@pytest.mark.parametrize("argv", list(NAMED), ids=[" ".join(c)[:60] for c in NAMED])
+def test_the_line_names_the_key_and_its_file(files, capsys, argv):
+    code = main([a.format(**files) for a in argv])
+    err = capsys.readouterr().err
+    assert code == 2 and all(name in err for name in NAMED[argv]), (argv, err)
+    for made in ("t6", "s1", "s2"):  # refused before any folder is made (and so before any env is built)
+        assert not (files["root"] / made).exists(), made
+
+
 def test_enough_cases():
     assert len(CASES) >= 40
     assert {c[0] for c in CASES} >= {"model", "render", "stand", "trot", "transition", "gaits", "rollout",
-                                     "gait-search", "train", "evaluate", "demo"}
+                                     "gait-search", "train", "evaluate", "demo", "sweep", "deployment-table", "sim2real"}
 
 
 def test_options_name_themselves(files, capsys):
@@ -176,7 +243,13 @@ def test_options_name_themselves(files, capsys):
 
 def test_limits_are_stated_in_help(capsys):
     for command, option, limit in (("trot", "--vx", "[-1, 2] m/s"), ("trot", "--push", "[0, 10] N s"),
-                                   ("stand", "--seconds", "[0.01, 600] s"), ("render", "--width", "[16, 4096] px")):
+                                   ("stand", "--seconds", "[0.01, 600] s"), ("render", "--width", "[16, 4096] px"),
+                                   ("deploy", "--seconds", "[0.02, 600] s"), ("deploy", "--seed", "[0, 4294967295]"),
+                                   ("deployment-table", "--episodes", "[1, 10000]"),
+                                   ("deployment-table", "--seed", "[0, 4294967295]"),
+                                   ("sim2real", "--episodes", "[1, 10000]"), ("sim2real", "--seed", "[0, 4294967295]"),
+                                   ("evaluate", "--episodes", "[1, 10000]"), ("evaluate", "--seed", "[0, 4294967295]"),
+                                   ("sweep", "--seeds", "[1, 1000]")):
         with pytest.raises(SystemExit):
             main([command, "--help"])
         text = " ".join(capsys.readouterr().out.split())

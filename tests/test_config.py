@@ -68,7 +68,8 @@ def test_only_the_rl_phases_training_envs_start_progressively():
 
 
 @pytest.mark.parametrize("options, named", [
-    ({"max_steps": "60"}, "max_steps must be int"), ({"hind_hips_only": 1}, "hind_hips_only must be bool"),
+    ({"max_steps": "60"}, "max_steps must be an integer"), ({"hind_hips_only": 1}, "hind_hips_only must be true or false"),
+    ({"pitch_limit": float("nan")}, "pitch_limit must be a finite number"),
     ({"settle_ticks": [5, 2]}, "settle_ticks"), ({"progressive_starts": 1.5}, "progressive_starts must be in [0, 1]"), ({"reset_mode": "teleport"}, "reset_mode"),
     ({"theta": [0.1]}, "must not set theta"), ({"params": {}}, "must not set params"),
     ({"gait": "sine"}, "must not set gait"), ({"max_stepz": 1}, "unknown BipedalWalkConfig fields max_stepz"),
@@ -161,8 +162,8 @@ def test_the_cli_picks_a_family_on_a_preset(monkeypatch, tmp_path, capsys):
     path.write_text(json.dumps({"optimiser_warmup_episodes": 30}))
     assert main(["train", "--config", str(path), "--agent", "none", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["arrl: error: optimiser_warmup_episodes 30 contradicts pure black-box (agent none): the optimiser "
-                   "is told from the first episode; leave it unset or set it to 0"]
+    assert err == [f"arrl: error: {path}: optimiser_warmup_episodes 30 contradicts pure black-box (agent none): the "
+                   "optimiser is told from the first episode; leave it unset or set it to 0"]  # the file's key, named
 
 
 def test_a_run_folder_of_the_old_form_still_loads_and_resumes(tmp_path):

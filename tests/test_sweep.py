@@ -114,7 +114,7 @@ def test_the_paper_grid_is_its_38_methods_times_3_trials():
     ('grid = "paper"\n[overrides]\nseed = 1\n', "must not set seed"),
     ('grid = "paper"\n[overrides.rl]\nlr = 1\n', "unknown RLConfig fields in overrides.rl: lr"),
     ('grids = "paper"\n', "unknown keys"),
-    ('seeds = 0\n', "seeds must be >= 1"),
+    ('grid = "paper"\nseeds = 0\n', "seeds must be >= 1"),
     ('[[grid]]\nagents = ["none"]\noptimisers = ["none"]\n', "trains nothing"),
     ('steps = [\n', "cannot read sweep file"),
 ])

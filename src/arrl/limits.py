@@ -59,3 +59,4 @@ PHYSICS_DT = Limit(0.0001, 0.002, "s")  # leg-controller tick: the simulator's a
 DEPLOY_SECONDS = Limit(0.02, 600.0, "s")  # time limit of one deployment, then the graceful stop
 SWEEP_SEEDS = Limit(1, 1000, integer=True)  # trials per method of a sweep (seeds 0..K-1)
 WORKERS = Limit(1, 1024, integer=True)  # trials run or evaluated at once
+VIDEO_SECONDS = Limit(0.0, 600.0, "s")  # a run's closing video (0: none)

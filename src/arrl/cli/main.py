@@ -53,6 +53,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"arrl: error: {one_line(error)}", file=sys.stderr)
         return USAGE_ERROR
+    except OSError as error:  # the system refused (a read-only or full disk, a path it cannot encode): one line
+        if os.environ.get("ARRL_DEBUG"):
+            raise
+        where = f": {error.filename!r}" if getattr(error, "filename", None) else ""
+        print(f"arrl: error: {error.strerror or one_line(error)}{where}", file=sys.stderr)
+        return USAGE_ERROR
     except SimulationUnstable as error:  # within the stated limits, yet the physics blew up: a failure
         print(f"arrl: failed: {one_line(error)}", file=sys.stderr)
         return 1

@@ -12,7 +12,11 @@ from arrl.experiments.evaluate import DEFAULT_SEED
 from arrl.learning.agents import AGENTS
 from arrl.learning.config import DEFAULT_PRESET, PRESETS, applicable, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
-from arrl.cli.common import CliError, add_progressive_options, bounded, emit, progressive_config, with_limit
+from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
+                             writable_folder)
+
+# free space a run needs for its checkpoints: an off-policy agent's replay buffer of 1e6 steps is ~150 MB
+TRAIN_ROOM_BYTES = 500_000_000
 
 
 def register(subparsers) -> None:
@@ -116,6 +120,7 @@ def cmd_train(args) -> int:
     out = args.out or f"runs/{preset}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
     if not args.resume and Path(out, "config.json").exists():
         raise CliError(f"{out} already holds a run; use --resume or another --out")
+    writable_folder(out, "--out", room_bytes=TRAIN_ROOM_BYTES)  # before the warm start, not at its checkpoint
     from arrl.experiments.training import train_and_report
 
     summary = train_and_report(config, out, resume=args.resume, show_progress=not args.no_progress)

@@ -17,8 +17,9 @@ def load_run_config(run: str | Path) -> TrainConfig:
         raise ValueError(f"{run} is not a run folder (no config.json)")
     try:
         return TrainConfig(**read_config_fields(path))
-    except TypeError as error:
-        raise ValueError(f"{path}: {error}") from None
+    except (TypeError, ValueError) as error:
+        message = str(error)
+        raise ValueError(message if message.startswith(str(path)) else f"{path}: {message}") from None
 
 
 def load_best(run: str | Path, profile: str | None = None):

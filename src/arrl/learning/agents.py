@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from arrl.typed import conform_instance
+
 # "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
 AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC", "ppo": "stable_baselines3:PPO",
           "ars": "arrl.learning.residual_ars:ResidualARS"}
@@ -63,6 +65,7 @@ class RLConfig:
     extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
 
     def __post_init__(self):
+        conform_instance(self, "rl.")  # types first: "fast" or NaN never reaches a comparison or SB3
         for name in ("batch_size", "buffer_size", "train_freq", "gradient_steps", "policy_delay", "n_steps", "n_epochs",
                      "torch_threads", "n_delta", "candidate_episodes"):
             value = getattr(self, name)
@@ -102,6 +105,18 @@ def resolve_agent_class(name: str):
         return getattr(importlib.import_module(module_name), class_name)
     except (ImportError, AttributeError) as error:
         raise ValueError(f"cannot load agent {path!r}: {error}") from None
+
+
+def check_agent_class(name: str):
+    """The class of ``"module:Class"``, imported and checked to be an agent with the SB3 API (a
+    class with ``learn``, ``predict``, ``save`` and a class-level ``load``); ValueError naming it."""
+    cls = resolve_agent_class(name)
+    if not isinstance(cls, type):
+        raise ValueError(f"agent {name!r} is a {type(cls).__name__}, not a class with the SB3 API")
+    missing = [method for method in ("learn", "predict", "save", "load") if not callable(getattr(cls, method, None))]
+    if missing:
+        raise ValueError(f"agent {name!r} lacks the SB3 API's {', '.join(missing)}")
+    return cls
 
 
 def is_on_policy(cls) -> bool:

@@ -6,10 +6,12 @@ import dataclasses
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from arrl import limits
 from arrl.envs.bipedal import BipedalWalkConfig
-from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig
+from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig, check_agent_class
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
+from arrl.typed import check_fields, conform, conform_instance, field_types
 
 FITNESS_EPISODES = ("training", "policy_mean")  # TrainConfig.fitness_episodes
 DEFAULT_PRESET = "quick"  # what ``arrl train`` runs without arguments
@@ -26,19 +28,9 @@ class _EnvOptions:
     """The behaviour of :class:`TrainEnvConfig`; its fields are generated from BipedalWalkConfig below."""
 
     def __post_init__(self):
+        types = field_types(BipedalWalkConfig)  # the env's own field types
         for f in dataclasses.fields(self):
-            value, default = getattr(self, f.name), f.default
-            if isinstance(value, list):  # JSON has no tuples
-                value = tuple(value)
-            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if isinstance(default, bool) or not isinstance(default, int):
-                typed = isinstance(value, type(default))
-            else:  # an int field takes no bool
-                typed = isinstance(value, int) and not isinstance(value, bool)
-            if not typed:
-                raise ValueError(f"{f.name} must be {type(default).__name__}, got {value!r}")
-            object.__setattr__(self, f.name, value)
+            object.__setattr__(self, f.name, conform(getattr(self, f.name), types[f.name], f.name))
         try:  # the env's own checks, now rather than when the first env is built
             BipedalWalkConfig(**self.to_dict())
         except (TypeError, ValueError) as error:
@@ -122,6 +114,14 @@ def applicable(values: dict, agent: str, optimiser: str) -> dict:
     return kept
 
 
+# Bounds of TrainConfig's numbers (arrl.limits: the same as the command line's options)
+TRAIN_LIMITS = {"steps": limits.TRAIN_STEPS, "seed": limits.SEED, "n_envs": limits.TRAIN_ENVS,
+                "eval_every": limits.TRAIN_STEPS, "checkpoint_every": limits.TRAIN_STEPS,
+                "eval_episodes": limits.EPISODES, "residual_scale": limits.RESIDUAL_SCALE,
+                "optimiser_budget": limits.SEARCH_BUDGET, "optimiser_sigma": limits.SEARCH_SIGMA,
+                "fall_penalty": limits.FALL_PENALTY, "video_seconds": limits.VIDEO_SECONDS}
+
+
 @dataclass
 class TrainConfig:
     """One training run. Family: ARRL (agent + optimiser), pure RL (optimiser "none"),
@@ -183,12 +183,24 @@ class TrainConfig:
     history: list = field(default_factory=list)  # what resumes changed: [{"time": ..., "steps": [old, new]}]
 
     def __post_init__(self):
+        # types first, every field (nested rl and env_kwargs by their own classes): a string, a bool or a
+        # NaN is refused here, naming its key, before anything compares it or an env is built
+        conform_instance(self, skip=("rl", "env_kwargs"))
         if isinstance(self.rl, dict):
-            self.rl = RLConfig(**{**self.rl, "net_arch": tuple(self.rl.get("net_arch", RLConfig.net_arch))})
+            self.rl = RLConfig(**check_fields(RLConfig, self.rl, "rl."))
+        elif not isinstance(self.rl, RLConfig):
+            raise ValueError(f"rl must be a table (JSON object) of RLConfig fields, got {self.rl!r}")
+        if not isinstance(self.env_kwargs, (dict, TrainEnvConfig)):
+            raise ValueError(f"env_kwargs must be a table (JSON object) of env options, got {self.env_kwargs!r}")
+        for name, limit in TRAIN_LIMITS.items():
+            if getattr(self, name) is not None:
+                limit.check(name, getattr(self, name))
         if self.agent == "none" and self.optimiser == "none":
             raise ValueError("agent 'none' with optimiser 'none' trains nothing; pick an agent, an optimiser or both")
         if self.agent != "none" and self.agent not in AGENTS and ":" not in self.agent:
             raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}, none, or 'module:Class'")
+        if ":" in self.agent:  # imported and checked now, not after a warm start of minutes
+            check_agent_class(self.agent)
         if self.optimiser != "none" and self.optimiser not in OPTIMISERS:
             raise ValueError(f"unknown optimiser {self.optimiser!r}; choose from {', '.join(OPTIMISERS)}, none")
         from arrl.controllers.base_controller import GAITS
@@ -372,7 +384,21 @@ def resolve_config(preset: str = DEFAULT_PRESET, file: str | Path | None = None,
     chosen = {**PRESETS[preset], **user}
     agent, optimiser = chosen.get("agent", TrainConfig.agent), chosen.get("optimiser", TrainConfig.optimiser)
     merged = _merge(applicable(PRESETS[preset], agent, optimiser), user)
-    unknown_rl = set(merged.get("rl", {})) - {f.name for f in dataclasses.fields(RLConfig)}
-    if unknown_rl:
-        raise ValueError(f"unknown rl config fields: {', '.join(sorted(unknown_rl))}")
-    return TrainConfig(**merged)
+    if file is not None:
+        check_config_values(user, f"{file}: ")
+    try:
+        return TrainConfig(**merged)
+    except ValueError as error:  # a range or a combination: name the file where the key came from it
+        if file is not None and str(error).split(" ")[0].split(".")[0].split("[")[0] in user:
+            raise ValueError(f"{file}: {error}") from None
+        raise
+
+
+def check_config_values(values, where: str = "") -> None:
+    """The types of a mapping of TrainConfig fields (a --config file, a sweep's overrides), nested
+    ``rl`` and ``env_kwargs`` included; ValueError ``"{where}{key} must be ..."`` naming the first bad key."""
+    values = check_fields(TrainConfig, values, where, skip=("rl", "env_kwargs"))
+    if "rl" in values:
+        check_fields(RLConfig, values["rl"], f"{where}rl.")
+    if "env_kwargs" in values:
+        check_fields(TrainEnvConfig, values["env_kwargs"], f"{where}env_kwargs.")

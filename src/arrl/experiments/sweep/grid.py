@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from arrl.learning.agents import RLConfig
-from arrl.learning.config import PRESETS, TrainConfig, applicable, resolve_config
+from arrl.learning.config import PRESETS, TrainConfig, applicable, check_config_values, resolve_config
 
 PAPER_GAITS = ("sine", "rose", "triangle", "line")  # the column order of the paper's Tables I and II
 PAPER_OPTIMISERS = ("tbpsa", "bo", "cmaes")  # the row order of the paper's tables
@@ -185,6 +185,7 @@ def _check_overrides(overrides: dict) -> None:
     unknown = sorted(set(overrides.get("rl", {})) - _RL_FIELDS)
     if unknown:
         raise ValueError(f"unknown RLConfig fields in overrides.rl: {', '.join(unknown)}")
+    check_config_values(overrides, "overrides.")  # types, before any trial's config is resolved
     json.dumps(overrides)  # what the trials' --config file holds
 
 
@@ -244,6 +245,17 @@ def load_spec(source: str, preset: str | None = None, steps: int | None = None,
         unknown = sorted(set(table) - _SWEEP_KEYS)
         if unknown:
             raise ValueError(f"unknown keys in {source}: {', '.join(unknown)} (allowed: {', '.join(sorted(_SWEEP_KEYS))})")
+        if "grid" not in table:  # silence would mean the paper's 114 trials
+            raise ValueError(f"{source}: no grid; write grid = \"paper\" for the paper's "
+                             "38 methods, or [[grid]] tables (docs/experiments.md)")
+        try:
+            return _spec(table, preset, steps, seeds, cpus_per_trial)
+        except ValueError as error:
+            raise ValueError(f"{source}: {error}") from None
+    return _spec(table, preset, steps, seeds, cpus_per_trial)
+
+
+def _spec(table: dict, preset, steps, seeds, cpus_per_trial) -> SweepSpec:
     grid = table.get("grid", "paper")
     if grid == "paper":
         blocks = PAPER_GRID
