@@ -47,8 +47,14 @@ def writable_path(value: str, suffixes: tuple[str, ...] = ()) -> Path:
 
 def writable_folder(value: str, option: str = "--out", room_bytes: int = 0) -> Path:
     """An output folder (new or existing) that can be written, with ``room_bytes`` free: tried with a
-    real file (permission bits do not stop root; a read-only mount does), before any work."""
+    real file (permission bits do not stop root; a read-only mount does), and named in a way the
+    libraries can encode, before any work."""
     path = Path(value)
+    try:  # a non-ASCII name under a non-UTF-8 locale reaches Python as surrogates, which TensorBoard,
+        str(path.resolve()).encode("utf-8")  # torch and onnx cannot encode: refused now, not mid-run
+    except UnicodeEncodeError:
+        raise CliError(f"{option} {value!r} cannot be named to the libraries under this locale "
+                       f"({sys.getfilesystemencoding()}); set a UTF-8 locale (LANG=C.UTF-8) or use an ASCII path") from None
     if path.exists() and not path.is_dir():
         raise CliError(f"{option} {value!r} is a file; name a folder")
     existing = path

@@ -45,6 +45,8 @@ def register(subparsers) -> None:
     overview = p.add_mutually_exclusive_group()
     overview.add_argument("--live", action="store_true", default=None, help="live table even without a terminal")
     overview.add_argument("--plain", dest="live", action="store_false", help="plain progress lines")
+    p.add_argument("--allow-mixed", action="store_true",
+                   help="keep finished trials that ran with other overrides than the file's now (default: refused)")
     p.add_argument("--dry-run", action="store_true", help="list the trials and their commands, run nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_sweep)
@@ -103,7 +105,7 @@ def cmd_sweep(args) -> int:
         print(f"{len(spec.methods())} methods x {len(spec.seeds)} seeds = {len(trials)} trials")
         return 0
     options = SweepOptions(backend=args.backend, workers=args.workers, address=args.address, live=args.live,
-                           command=_command(args))
+                           command=_command(args), allow_mixed=args.allow_mixed)
     try:
         summary = run_sweep(spec, out, options)
     except SweepInterrupted as stopped:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -296,6 +298,15 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def identity(self) -> dict:
+        """The resolved fields that make a run what it is: all but ``steps`` and ``history``, which a
+        resume may extend (a checkpoint records them, :meth:`identity_sha256` their hash)."""
+        return {k: v for k, v in json.loads(json.dumps(self.to_dict(), default=list)).items()
+                if k not in ("steps", "history")}
+
+    def identity_sha256(self) -> str:
+        return hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()
 
 
 PRESETS = {

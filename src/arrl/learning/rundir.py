@@ -9,7 +9,9 @@ Layout::
     RUN/tb/                    TensorBoard events of the same numbers
     RUN/best/                  best policy (agent.zip) and its theta' (theta.json)
     RUN/checkpoints/ckpt-N/    everything needed to continue, with manifest.json (size and SHA-256 of
-                               each file); RUN/checkpoints/latest names the newest
+                               each file) and config.json (the config it was made with, hashed: a
+                               resume refuses a config.json edited since); RUN/checkpoints/latest
+                               names the newest
     RUN/set-aside/             metric rows written after the checkpoint a resume continued from
                                (moved here, never deleted)
     RUN/.lock                  the PID and host of the one process writing the run

@@ -48,7 +48,8 @@ from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
 from arrl.learning.optimisers import ThetaOptimiser
 from arrl.learning.progress import TrainProgress
-from arrl.learning.rundir import CsvLog, RunDir, RunError, RunLock, atomic_write_json, failpoint, load_pickle
+from arrl.learning.rundir import (CsvLog, RunDir, RunError, RunLock, atomic_write_json, failpoint, load_pickle,
+                                 read_json)
 from arrl.learning.scheduler import ThetaScheduler
 from arrl.learning.vec_env import make_vec_env, restore_envs, snapshot_envs
 
@@ -56,6 +57,7 @@ _now = time.monotonic  # the checkpoint clock (a test may wind it)
 EVAL_SEED_OFFSET = 1_000_003  # evaluation episodes never reuse a training seed
 FITNESS_SEED_OFFSET = 2_000_003  # nor do the policy-mean fitness episodes (fitness_episodes "policy_mean")
 METRIC_LOGS = ("episodes", "evals", "optimiser")  # RUN/<name>.csv
+CHECKPOINT_CONFIG = "config.json"  # in each checkpoint: the identity of the config it was made with, and its hash
 # the figures of a finalist's settle sweep kept in RUN/warmstart.json and RUN/finalists.json
 SWEEP_FIGURES = ("episodes", "mean_return", "std_return", "mean_distance", "std_distance", "mean_steps", "min_steps",
                  "falls", "reward_terms")
@@ -243,6 +245,9 @@ class Trainer:
             saved["action_space_rng"] = self.model.action_space.np_random.bit_generator.state
             saved["envs"] = snapshot_envs(self.vec_env)
         c.last_checkpoint_step = c.env_steps
+        # the config this state belongs to: a resume refuses a config.json edited since (_check_config)
+        atomic_write_json(tmp / CHECKPOINT_CONFIG, {"sha256": self.config.identity_sha256(),
+                                                    "config": self.config.identity()})
         with open(tmp / "trainer.pkl", "wb") as f:
             pickle.dump(saved, f)
         self.tb.flush()
@@ -540,6 +545,7 @@ class Trainer:
                         json.dumps(saved.get(k), sort_keys=True) != json.dumps(now.get(k), sort_keys=True))
         if differ:
             raise RunError(f"--resume: the config differs from the run's in {', '.join(differ)}")
+        self._check_checkpoint_config(TrainConfig(**json.loads(self.run_dir.config_path.read_text())))
         if now["steps"] < saved["steps"]:
             raise RunError(f"--resume: --steps {now['steps']} is below the run's {saved['steps']}; a resume may only "
                            "extend it")
@@ -548,6 +554,23 @@ class Trainer:
                 "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "steps": [saved["steps"], now["steps"]]}]
             atomic_write_json(self.run_dir.config_path, self.config.to_dict())
             self.log(f"steps extended from {saved['steps']} to {now['steps']} (config.json history)")
+
+    def _check_checkpoint_config(self, saved: TrainConfig) -> None:
+        """config.json says what the newest checkpoint was made with: a hand edit since (a gait, a
+        residual form) would resume one run's state under another's name."""
+        newest = self.run_dir.latest_checkpoint()
+        if newest is None or not (newest / CHECKPOINT_CONFIG).is_file():
+            return
+        recorded = read_json(newest / CHECKPOINT_CONFIG)
+        if recorded.get("sha256") == saved.identity_sha256():
+            return
+        theirs, ours = recorded.get("config", {}), saved.identity()
+        differ = sorted(k for k in set(theirs) | set(ours)
+                        if json.dumps(theirs.get(k), sort_keys=True) != json.dumps(ours.get(k), sort_keys=True))
+        raise RunError(f"--resume: {self.run_dir.config_path} was changed after its checkpoint {newest.name} "
+                       f"was made (fields {', '.join(differ) or 'unknown'}: config.json has "
+                       + ", ".join(f"{k} {ours.get(k)!r}, the checkpoint {theirs.get(k)!r}" for k in differ[:3])
+                       + "); put them back or train into another --out")
 
     def _start(self) -> None:
         """Fresh start (checkpoint at step 0) or restore of the newest usable checkpoint."""
@@ -560,6 +583,11 @@ class Trainer:
             folder = self._restore_newest()
         elif self.run_dir.config_path.exists() or any(self.run_dir.checkpoints.iterdir()):
             raise RunError(f"{root} already holds a run; use --resume or another --out")
+        else:  # a run writes config.json before any log: logs without one are not this run's to move
+            foreign = [f"{name}.csv" for name in METRIC_LOGS if (root / f"{name}.csv").exists()]
+            if foreign:
+                raise RunError(f"{root} holds {', '.join(foreign)} but no run (no config.json); move them away "
+                               "or train into another --out")
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
         if folder is None:
             self.resume = False

@@ -25,7 +25,7 @@ from arrl.experiments.sweep.results import (NO_GAIT, TrialResult, gait_order, gr
                                             paper_sim_best, write_csv)
 
 FIGURES = {"fig5_pure_rl": "rl", "fig6_black_box": "bb", "fig7_arrl": "arrl"}
-TABLE_FIELDS = ("method", "family", "gait", "trials", "best_return_mean", "best_return_std", "distance_mean_m",
+TABLE_FIELDS = ("method", "family", "gait", "trials", "unfinished", "best_return_mean", "best_return_std", "distance_mean_m",
                 "paper_best_return", "wall_s_mean")
 TRIAL_FIELDS = ("trial", "method", "family", "gait", "seed", "status", "env_steps", "evaluations", "best_return",
                 "distance_at_best_m", "wall_s", "train_seconds", "steps_per_s")
@@ -147,7 +147,8 @@ def method_table(trials: list[TrialResult]) -> list[dict]:
         distance, _ = mean_std([t.distance_at_best for t in members])
         wall, _ = mean_std([t.wall_s for t in members])
         rows.append({"method": method, "family": members[0].family, "gait": gait,
-                     "trials": sum(t.has_curve for t in members), "best_return_mean": best,
+                     "trials": sum(t.has_curve for t in members),
+                     "unfinished": sum(t.has_curve and t.status != "done" for t in members), "best_return_mean": best,
                      "best_return_std": spread, "distance_mean_m": distance,
                      "paper_best_return": paper.get((method, gait)), "wall_s_mean": wall})
     return rows
@@ -227,7 +228,10 @@ def write_report(sweep: str | Path, out: str | Path) -> dict:
     written["table_csv"] = write_csv(out / "table.csv", TABLE_FIELDS, methods)
     per_trial = trial_rows(trials)
     written["trials_csv"] = write_csv(out / "trials.csv", TRIAL_FIELDS, per_trial)
-    body = [[r["method"], r["gait"], str(r["trials"]),
+    unfinished = [t for t in trials if t.status != "done"]  # their curves stop short: counted, and marked
+    unfinished_note = ("**Unfinished**: " + ", ".join(f"{t.name} ({t.status})" for t in unfinished)
+                       + ": their best so far is counted; the trials column says how many.\n\n") if unfinished else ""
+    body = [[r["method"], r["gait"], str(r["trials"]) + (f" ({r['unfinished']} unfinished)" if r["unfinished"] else ""),
              f"{_number(r['best_return_mean'])} ± {_number(r['best_return_std'])}", _number(r["distance_mean_m"], 2),
              _number(r["paper_best_return"]), _number(r["wall_s_mean"], 0)] for r in methods]
     trial_body = [[r["trial"], r["status"], str(r["env_steps"]), _number(r["best_return"]),
@@ -235,10 +239,11 @@ def write_report(sweep: str | Path, out: str | Path) -> dict:
     text = (f"# Sweep report: {Path(sweep).resolve().name}\n\n"
             "Best evaluation return so far (mean ± std over trials) and the mean walking distance of the "
             "evaluation that gave it; the paper's number (PyBullet, 3e6 steps, mean of 3 trials) where its "
-            "text gives one (section IV-B, Fig. 5; section IV-C).\n\n"
+            "text gives one (section IV-B, Fig. 5; section IV-C).\n\n" + unfinished_note
             + _markdown_table(["method", "gait", "trials", "best return", "distance (m)", "paper", "wall (s)"], body)
             + "\n## Trials\n\n"
             + _markdown_table(["trial", "status", "env steps", "best return", "distance (m)", "wall (s)"], trial_body))
+    written["unfinished"] = [t.name for t in unfinished]
     (out / "table.md").write_text(text)
     written["table_md"] = str(out / "table.md")
     checks = orderings(methods)

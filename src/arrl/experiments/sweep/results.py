@@ -60,8 +60,11 @@ class TrialResult:
 def _read_csv(path: Path) -> list[dict]:
     if not path.is_file():
         return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f))
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise ValueError(f"{path} is not a readable CSV log ({type(error).__name__}: {error})") from None
 
 
 def load_trials(sweep: str | Path) -> list[TrialResult]:
@@ -70,20 +73,32 @@ def load_trials(sweep: str | Path) -> list[TrialResult]:
     manifest = read_manifest(root)
     out = []
     for name, entry in manifest["trials"].items():
-        run = root / entry["run"]
-        evals = _read_csv(run / "evals.csv")
-        summary_path = run / "summary.json"
+        try:
+            run = root / entry["run"]
+        except (KeyError, TypeError) as error:
+            raise ValueError(f"{root / 'sweep.json'}: trial {name!r} has no run folder ({error})") from None
+        evals_path, summary_path = run / "evals.csv", run / "summary.json"
+        evals = _read_csv(evals_path)
 
         def column(key):
             return np.array([float(r[key]) for r in evals])
 
-        out.append(TrialResult(
-            name=name, method=entry["method"], family=entry["family"], agent=entry["agent"],
-            optimiser=entry["optimiser"], gait=entry["gait"] or NO_GAIT, seed=int(entry["seed"]),
-            status=entry["status"], run=run, wall_s=float(entry.get("wall_s", 0.0)),
-            steps=column("step"), best_return=column("best_return"), mean_return=column("mean_return"),
-            mean_distance=column("mean_distance"),
-            summary=json.loads(summary_path.read_text()) if summary_path.is_file() else {}))
+        try:
+            curves = {"steps": column("step"), "best_return": column("best_return"),
+                      "mean_return": column("mean_return"), "mean_distance": column("mean_distance")}
+        except (KeyError, TypeError, ValueError) as error:  # a damaged log: one line naming it
+            raise ValueError(f"{evals_path} is not an evaluation log ({type(error).__name__}: {error})") from None
+        try:
+            summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.is_file() else {}
+            out.append(TrialResult(
+                name=name, method=entry["method"], family=entry["family"], agent=entry["agent"],
+                optimiser=entry["optimiser"], gait=entry["gait"] or NO_GAIT, seed=int(entry["seed"]),
+                status=entry["status"], run=run, wall_s=float(entry.get("wall_s", 0.0)), summary=summary, **curves))
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise ValueError(f"{summary_path} is not a run summary ({error})") from None
+        except (KeyError, TypeError, ValueError) as error:
+            raise ValueError(f"{root / 'sweep.json'}: trial {name!r} is not a trial entry "
+                             f"({type(error).__name__}: {error})") from None
     return sorted(out, key=paper_order)
 
 

@@ -309,7 +309,13 @@ def read_manifest(root: str | Path) -> dict:
     path = Path(root) / MANIFEST
     if not path.is_file():
         raise ValueError(f"{root} is not a sweep folder (no {MANIFEST})")
-    return json.loads(path.read_text())
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if not isinstance(data, dict) or not isinstance(data.get("trials"), dict):
+            raise ValueError("no trials table")
+        return data
+    except (UnicodeDecodeError, ValueError) as error:  # JSONDecodeError is a ValueError
+        raise ValueError(f"{path} is not a sweep manifest ({type(error).__name__}: {error})") from None
 
 
 class _Lock:
@@ -377,6 +383,7 @@ class SweepOptions:
     address: str | None = None  # Ray: address of an existing cluster; None: start a local instance
     live: bool | None = None  # live overview; None: a table on a terminal, plain lines otherwise
     command: list[str] = field(default_factory=list)  # the command line, recorded in the manifest
+    allow_mixed: bool = False  # keep finished trials that ran with other overrides (else refused)
 
 
 def make_backend(spec: SweepSpec, options: SweepOptions):
@@ -407,10 +414,19 @@ def run_sweep(spec: SweepSpec, out: str | Path, options: SweepOptions | None = N
         budget = {name: spec.train_config(t).steps for name, t in trials.items()}
         overrides_json = {name: json.dumps(spec.trial_overrides(t), indent=2, sort_keys=True) + "\n"
                           for name, t in trials.items()}
+        done = {name for name in trials if finished(Paths(root, name), budget[name])}
+        mixed = sorted(name for name in done if Paths(root, name).config.is_file()
+                       and Paths(root, name).config.read_text() != overrides_json[name])
+        if mixed and not options.allow_mixed:
+            raise ValueError(f"{len(mixed)} finished trial{'s' if len(mixed) > 1 else ''} ran with other overrides "
+                             f"than these ({Paths(root, mixed[0]).config}, ...): the sweep would mix two settings; "
+                             "use another --out, or --allow-mixed to keep them beside new ones")
         todo, skipped = collections.deque(), 0
         for name, trial in trials.items():
             entry = manifest.entry(name)
-            if finished(Paths(root, name), budget[name]):
+            if name in mixed:
+                entry["other_overrides"] = True  # kept with --allow-mixed: its configs/ file says which
+            if name in done:
                 skipped += 1
                 entry["status"] = "done"
                 continue

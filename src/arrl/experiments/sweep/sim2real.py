@@ -154,9 +154,14 @@ def sim2real(sweep: str | Path, profile: str, out: str | Path, episodes: int = 5
     from arrl.envs.bipedal import BipedalWalkConfig
 
     BipedalWalkConfig(profile=profile)  # an unknown profile fails before any work
-    trials: list[TrialResult] = [t for t in load_trials(sweep) if (t.run / "best" / "theta.json").is_file()]
+    everyone = load_trials(sweep)
+    # a trial still running (or failed, interrupted) has a best policy of a shorter training than its
+    # method's: beside the paper's numbers it would pass for the method's; left out, and said so
+    left_out = [t for t in everyone if t.status != "done"]
+    trials: list[TrialResult] = [t for t in everyone if t.status == "done" and (t.run / "best" / "theta.json").is_file()]
     if not trials:
-        raise ValueError(f"{sweep} has no trial with a best policy yet (run `arrl sweep` first)")
+        raise ValueError(f"{sweep} has no finished trial with a best policy yet (run `arrl sweep` to its end first"
+                         + (f"; {len(left_out)} unfinished" if left_out else "") + ")")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     progressive = progressive_available()
@@ -170,11 +175,15 @@ def sim2real(sweep: str | Path, profile: str, out: str | Path, episodes: int = 5
                         **outcome})
     paper = paper_real_robot()
     written = {"trials_csv": write_csv(out / "sim2real_trials.csv", TRIAL_FIELDS, results),
-               "progressive": "produced" if progressive else "unavailable"}
+               "progressive": "produced" if progressive else "unavailable",
+               "left_out_unfinished": [f"{t.name} ({t.status})" for t in left_out]}
     held_out = sorted({r["trained_on"] for r in results})
     note = (f"Trained on {', '.join(held_out)}; "
             + ("**not held out**: some trials trained on this very profile." if profile in held_out
                else "no trial trained on this profile.") + "\n")
+    if left_out:
+        note += (f"\n**Left out**: {len(left_out)} unfinished trial{'s' if len(left_out) > 1 else ''} ("
+                 + ", ".join(f"{t.name}: {t.status}" for t in left_out) + "); finished trials only.\n")
     tables = {}
     for deployment in DEPLOYMENTS:
         mine = [r for r in results if r["deployment"] == deployment]
