@@ -192,3 +192,34 @@ def test_a_valid_export_in_a_non_ascii_folder_deploys_under_a_non_utf8_locale(ex
     done = _arrl("deploy", str(folder), "--seconds", "0.1", "--json")
     assert done.returncode == 0, done.stderr  # was onnxruntime's message: the graph now goes as bytes
     assert json.loads(done.stdout)["steps"] > 0
+
+
+@pytest.fixture
+def small_mounts(tmp_path):
+    """A full (1 MB) and a read-only filesystem, where this machine lets us mount them (root, in a
+    container with CAP_SYS_ADMIN); skipped elsewhere."""
+    mounts = {}
+    for name, options in (("full", "size=1m"), ("read-only", "ro,size=1m")):
+        point = tmp_path / name
+        point.mkdir()
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(point)], capture_output=True)
+        if done.returncode != 0:
+            for mounted in mounts.values():
+                subprocess.run(["umount", str(mounted)])
+            pytest.skip(f"cannot mount a tmpfs here ({done.stderr.decode().strip()})")
+        mounts[name] = point
+    yield mounts
+    for point in mounts.values():
+        subprocess.run(["umount", str(point)], check=True)
+
+
+def test_a_full_or_read_only_out_is_refused_before_any_work(small_mounts, tiny_bb_run, exported, capsys):
+    config = tiny_bb_run.parent / "tiny.json"
+    for name, message in (("full", "MB free"), ("read-only", "cannot be written")):
+        out = small_mounts[name] / "out"
+        code = main(["train", "--agent", "none", "--steps", "120", "--config", str(config), "--out", str(out),
+                     "--no-progress"])
+        _one_line(capsys, code, "--out", message)
+        code = main(["export", "--run", str(exported[0]), "--out", str(out)])
+        _one_line(capsys, code, "--out", message)
+        assert not out.exists()
