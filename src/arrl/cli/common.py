@@ -54,7 +54,8 @@ def writable_folder(value: str, option: str = "--out", room_bytes: int = 0) -> P
         str(path.resolve()).encode("utf-8")  # torch and onnx cannot encode: refused now, not mid-run
     except UnicodeEncodeError:
         raise CliError(f"{option} {value!r} cannot be named to the libraries under this locale "
-                       f"({sys.getfilesystemencoding()}); set a UTF-8 locale (LANG=C.UTF-8) or use an ASCII path") from None
+                       f"({sys.getfilesystemencoding()}); set a UTF-8 locale (LANG=C.UTF-8) or use an ASCII "
+                       "path") from None
     if path.exists() and not path.is_dir():
         raise CliError(f"{option} {value!r} is a file; name a folder")
     existing = path
@@ -89,6 +90,11 @@ def bounded(limit: Limit):
 
     parse.__name__ = "number"  # argparse shows the type's name in some messages
     return parse
+
+
+def add_bounded(parser, flag: str, limit: Limit, text: str, **kwargs) -> None:
+    """An option whose type refuses what ``limit`` does and whose help states it: one object, both."""
+    parser.add_argument(flag, type=bounded(limit), help=with_limit(text, limit), **kwargs)
 
 
 def with_limit(text: str, limit: Limit) -> str:

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from arrl import limits
-from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
+from arrl.cli.common import (CliError, add_bounded, add_progressive_options, emit, progressive_config,
                              writable_folder)
 
 EXPORT_ROOM_BYTES = 10_000_000  # an export is a (128, 128) MLP and two JSON files: well under 1 MB
@@ -37,11 +37,9 @@ def register(subparsers) -> None:
     p.add_argument("--progressive", action="store_true", help="progressive deployment: ramp A, then the residual "
                                                               "(paper eqs. 8-9)")
     add_progressive_options(p)
-    p.add_argument("--seconds", type=bounded(limits.DEPLOY_SECONDS),
-                   help=with_limit("time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)",
-                                   limits.DEPLOY_SECONDS))
-    p.add_argument("--seed", type=bounded(limits.SEED), default=0,
-                   help=with_limit("sim: seed of the episode", limits.SEED))
+    add_bounded(p, "--seconds", limits.DEPLOY_SECONDS,
+                "time limit, then the graceful stop (default: sim, the episode's 20 s; lcm, 60 s)")
+    add_bounded(p, "--seed", limits.SEED, "sim: seed of the episode", default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deploy)
 
@@ -53,10 +51,8 @@ def register(subparsers) -> None:
     p.add_argument("sources", nargs="+", metavar="RUN_OR_THETA", help="run folders and theta' JSON files")
     p.add_argument("--profile", action="append", dest="profiles",
                    help="profile (repeatable; default: the fixed evaluation profiles)")
-    p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5,
-                   help=with_limit("episodes per source, profile and deployment", limits.EPISODES))
-    p.add_argument("--seed", type=bounded(limits.SEED), default=12345,
-                   help=with_limit("seed of the first episode", limits.SEED))
+    add_bounded(p, "--episodes", limits.EPISODES, "episodes per source, profile and deployment", default=5)
+    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=12345)
     add_progressive_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deployment_table)

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from arrl import limits
-from arrl.cli.common import CliError, bounded, emit, with_limit
+from arrl.cli.common import CliError, add_bounded, emit
 from arrl.learning.config import PRESETS
 
 
@@ -30,18 +30,15 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="sweep folder")
     p.add_argument("--preset", choices=tuple(PRESETS), help="base settings of every trial (default: the "
                                                                "file's, else paper)")
-    p.add_argument("--steps", type=bounded(limits.TRAIN_STEPS),
-                   help=with_limit("env steps of every trial (t_max; default: the preset's)", limits.TRAIN_STEPS))
-    p.add_argument("--seeds", type=bounded(limits.SWEEP_SEEDS),
-                   help=with_limit("trials per method: seeds 0..K-1 (default: the file's, else 3)", limits.SWEEP_SEEDS))
-    p.add_argument("--workers", type=bounded(limits.WORKERS),
-                   help=with_limit("trials at once (default: cores / cores per trial; Ray: the cluster's CPUs / "
-                                   "cores per trial)", limits.WORKERS))
+    add_bounded(p, "--steps", limits.TRAIN_STEPS, "env steps of every trial (t_max; default: the preset's)")
+    add_bounded(p, "--seeds", limits.SWEEP_SEEDS,
+                "trials per method: seeds 0..K-1 (default: the file's, else 3)")
+    add_bounded(p, "--workers", limits.WORKERS,
+                "trials at once (default: cores / cores per trial; Ray: the cluster's CPUs / cores per trial)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local: subprocesses here (default); ray: one Ray task per trial")
     p.add_argument("--address", help="Ray: address of an existing cluster (default: start a local instance)")
-    p.add_argument("--cpus-per-trial", type=bounded(limits.TRAIN_ENVS),
-                   help=with_limit("cores one trial uses (default: its n_envs)", limits.TRAIN_ENVS))
+    add_bounded(p, "--cpus-per-trial", limits.TRAIN_ENVS, "cores one trial uses (default: its n_envs)")
     overview = p.add_mutually_exclusive_group()
     overview.add_argument("--live", action="store_true", default=None, help="live table even without a terminal")
     overview.add_argument("--plain", dest="live", action="store_false", help="plain progress lines")
@@ -69,12 +66,9 @@ def register(subparsers) -> None:
     p.add_argument("sweep", metavar="SWEEP_DIR")
     p.add_argument("--profile", required=True, help="held-out reality-gap profile (arrl/robots/profiles.toml)")
     p.add_argument("--out", required=True, help="tables folder")
-    p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5,
-                   help=with_limit("episodes per trial and deployment", limits.EPISODES))
-    p.add_argument("--seed", type=bounded(limits.SEED), default=12345,
-                   help=with_limit("seed of the first episode", limits.SEED))
-    p.add_argument("--workers", type=bounded(limits.WORKERS), default=1,
-                   help=with_limit("trials evaluated at once", limits.WORKERS))
+    add_bounded(p, "--episodes", limits.EPISODES, "episodes per trial and deployment", default=5)
+    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=12345)
+    add_bounded(p, "--workers", limits.WORKERS, "trials evaluated at once", default=1)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sim2real)
 
