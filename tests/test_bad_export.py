@@ -145,6 +145,15 @@ def test_a_malformed_manifest_reaches_no_robot(exported, tmp_path, capsys, robot
     assert robots == []
 
 
+@pytest.mark.parametrize("option, value", [("--seconds", "1e9"), ("--seconds", "0"), ("--seconds", "nan"),
+                                           ("--seed", "-1"), ("--seed", "1e20"), ("--seed", "4294967296")])
+@pytest.mark.parametrize("robot", ["sim", "lcm"])
+def test_deploy_options_out_of_bounds_reach_no_robot(exported, capsys, robots, option, value, robot):
+    extra = ["--lcm-url", "memq://"] if robot == "lcm" else []
+    _refused(capsys, ["deploy", str(exported[1]), "--robot", robot, option, value, *extra], option)
+    assert robots == []
+
+
 def test_the_schema_accepts_the_export_as_written(exported, robots, capsys):
     """The cases above fail for their edit alone: the untouched export deploys."""
     assert main(["deploy", str(exported[1]), "--robot", "sim", "--seconds", "0.1", "--json"]) == 0
