@@ -7,12 +7,14 @@ An export folder (``arrl export``) has three files:
   observation layout, the profile the policy was trained on);
 - ``manifest.json``: SHA-256 of both files, library versions and the command that made it.
 
-This module needs numpy and the controllers, not the simulator (but for the env's field list); :mod:`arrl.deploy.bundle` reads and checks a folder.
+The schema (:meth:`DeploySpec.check`, :func:`check_manifest`) types every field and holds it to the
+robot's physical range; :mod:`arrl.deploy.bundle` reads and checks a folder.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -143,25 +145,26 @@ class DeploySpec:
             as_theta(self.theta, self.gait)  # names and ranges of theta'
         except ValueError as error:
             raise ValueError(f"{where}{error}") from None
-        self._check_controller(where)
+        self._check_controller(where, params)
         self._check_env(where)
         for name, value in self.source.items():
             conform(value, str | int | None, f"{where}source.{name}")
 
-    def _check_controller(self, where: str) -> None:
+    def _check_controller(self, where: str, params: RobotParams) -> None:
         values = check_fields(BaseControllerConfig, self.controller, f"{where}controller.")
         try:
             config = BaseControllerConfig(**values)
-            config.check_within(MINI_CHEETAH)
+            config.check_within(params)
         except ValueError as error:
             raise ValueError(f"{where}controller.{error}") from None
 
     def _check_env(self, where: str) -> None:
         """The env settings the simulator robot is built with: BipedalWalkConfig fields of the right
         type, agreeing with the spec's own copy of a setting."""
-        # the env's fields are the simulator's: imported here so that this module stays numpy-only
+        # imported here: the env module pulls in MuJoCo, which nothing else of the schema needs
         from arrl.envs.bipedal import BipedalWalkConfig
 
+        # what the simulator robot (arrl.deploy.sim) sets from the spec's own fields, or leaves the robot's
         own = ("gait", "base_controller", "residual_scale", "residual_form", "profile", "theta", "controller",
                "params", "model_options")
         clash = sorted(set(self.env) & set(own))
@@ -224,8 +227,6 @@ def observation_names(observe_gait_state: bool) -> tuple[str, ...]:
 def check_manifest(manifest, folder) -> dict:
     """``manifest.json``'s fields typed: format_version, the two files' SHA-256 (64 hex digits) and
     sizes, the record of how it was made; ValueError naming the first bad field."""
-    from pathlib import Path
-
     where = f"{MANIFEST_FILE}: "
     if not isinstance(manifest, dict):
         raise ValueError(f"{MANIFEST_FILE} must hold a JSON object, got {type(manifest).__name__}")
@@ -253,8 +254,6 @@ def check_manifest(manifest, folder) -> dict:
         actual = (Path(folder) / name).stat().st_size
         if size != actual:
             raise ValueError(f"{entry_where}.bytes {size} but the file has {actual}: changed after export")
-    for name in ("command", "created_utc"):
-        conform(manifest[name], str, f"{where}{name}")
     if "check" in manifest:
         check = manifest["check"]
         diff = conform(check.get("max_abs_diff"), float, f"{where}check.max_abs_diff")

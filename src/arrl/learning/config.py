@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -400,7 +401,8 @@ def resolve_config(preset: str = DEFAULT_PRESET, file: str | Path | None = None,
     try:
         return TrainConfig(**merged)
     except ValueError as error:  # a range or a combination: name the file where the key came from it
-        if file is not None and str(error).split(" ")[0].split(".")[0].split("[")[0] in user:
+        key = re.match(r"[a-z_0-9]*", str(error)).group()  # messages start with the field they refuse
+        if file is not None and key in user:
             raise ValueError(f"{file}: {error}") from None
         raise
 
