@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from arrl.cli.common import CliError, emit, positive_int
+from arrl import limits
+from arrl.cli.common import CliError, add_bounded, emit
 from arrl.learning.config import PRESETS
 
 
@@ -29,17 +30,20 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="sweep folder")
     p.add_argument("--preset", choices=tuple(PRESETS), help="base settings of every trial (default: the "
                                                                "file's, else paper)")
-    p.add_argument("--steps", type=positive_int, help="env steps of every trial (t_max; default: the preset's)")
-    p.add_argument("--seeds", type=positive_int, help="trials per method: seeds 0..K-1 (default: the file's, else 3)")
-    p.add_argument("--workers", type=positive_int, help="trials at once (default: cores / cores per trial; Ray: "
-                                                         "the cluster's CPUs / cores per trial)")
+    add_bounded(p, "--steps", limits.TRAIN_STEPS, "env steps of every trial (t_max; default: the preset's)")
+    add_bounded(p, "--seeds", limits.SWEEP_SEEDS,
+                "trials per method: seeds 0..K-1 (default: the file's, else 3)")
+    add_bounded(p, "--workers", limits.WORKERS,
+                "trials at once (default: cores / cores per trial; Ray: the cluster's CPUs / cores per trial)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local: subprocesses here (default); ray: one Ray task per trial")
     p.add_argument("--address", help="Ray: address of an existing cluster (default: start a local instance)")
-    p.add_argument("--cpus-per-trial", type=positive_int, help="cores one trial uses (default: its n_envs)")
+    add_bounded(p, "--cpus-per-trial", limits.TRAIN_ENVS, "cores one trial uses (default: its n_envs)")
     overview = p.add_mutually_exclusive_group()
     overview.add_argument("--live", action="store_true", default=None, help="live table even without a terminal")
     overview.add_argument("--plain", dest="live", action="store_false", help="plain progress lines")
+    p.add_argument("--allow-mixed", action="store_true",
+                   help="keep finished trials that ran with other overrides than the file's now (default: refused)")
     p.add_argument("--dry-run", action="store_true", help="list the trials and their commands, run nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_sweep)
@@ -62,9 +66,9 @@ def register(subparsers) -> None:
     p.add_argument("sweep", metavar="SWEEP_DIR")
     p.add_argument("--profile", required=True, help="held-out reality-gap profile (arrl/robots/profiles.toml)")
     p.add_argument("--out", required=True, help="tables folder")
-    p.add_argument("--episodes", type=positive_int, default=5, help="episodes per trial and deployment")
-    p.add_argument("--seed", type=int, default=12345, help="seed of the first episode")
-    p.add_argument("--workers", type=positive_int, default=1, help="trials evaluated at once")
+    add_bounded(p, "--episodes", limits.EPISODES, "episodes per trial and deployment", default=5)
+    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=12345)
+    add_bounded(p, "--workers", limits.WORKERS, "trials evaluated at once", default=1)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sim2real)
 
@@ -95,7 +99,7 @@ def cmd_sweep(args) -> int:
         print(f"{len(spec.methods())} methods x {len(spec.seeds)} seeds = {len(trials)} trials")
         return 0
     options = SweepOptions(backend=args.backend, workers=args.workers, address=args.address, live=args.live,
-                           command=_command(args))
+                           command=_command(args), allow_mixed=args.allow_mixed)
     try:
         summary = run_sweep(spec, out, options)
     except SweepInterrupted as stopped:
