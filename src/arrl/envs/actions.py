@@ -20,7 +20,8 @@ def checked_action(action, space) -> np.ndarray:
         raise ValueError(f"action must be {space.shape[0]} numbers, got {action!r}") from None
     if array.shape != space.shape:
         raise ValueError(f"action must have shape {space.shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    # a finite sum means every entry is finite (one pass on the hot path); only a non-finite one is looked into
+    if not np.isfinite(array.sum()) and not np.all(np.isfinite(array)):
         bad = np.flatnonzero(~np.isfinite(array)).tolist()
         raise ValueError(f"action must be finite, got non-finite entries at {bad}: {array.tolist()}")
     return array
