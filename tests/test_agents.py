@@ -62,6 +62,20 @@ def test_penalty_needs_an_agent_that_has_it():
         ResidualTD3("MlpPolicy", pendulum(), residual_penalty=-1.0)
 
 
+def test_a_warmup_on_the_policy_plays_the_zero_residual_with_its_noise_not_uniform_actions():
+    zero = {**SMALL, "zero_init_residual": True, "learning_starts": 200}
+    uniform = trained("td3", steps=100, **zero)  # both still in the warm-up: no update yet
+    policy = trained("td3", steps=100, **zero, warmup="policy")
+    stored = lambda model: model.replay_buffer.actions[:100, 0]  # noqa: E731 (in [-1, 1], scaled)
+    assert np.std(stored(uniform)) > 0.4  # uniform in [-1, 1]: std 0.58
+    assert 0.05 < np.std(stored(policy)) < 0.15  # 0 + N(0, 0.1)
+    assert torch.equal(actor_vector(uniform), actor_vector(policy))  # no update yet in either
+    with pytest.raises(ValueError, match="no warm-up on its policy"):
+        make_agent("sac", pendulum(), RLConfig(**SMALL, warmup="policy"), seed=0, total_steps=100)
+    with pytest.raises(ValueError, match="rl.warmup"):
+        RLConfig(warmup="gentle")
+
+
 def test_an_agent_saved_by_sb3_td3_loads_as_plain_td3(tmp_path):
     trained("stable_baselines3:TD3", steps=60).save(tmp_path / "sb3.zip")
     model = ResidualTD3.load(tmp_path / "sb3.zip", env=pendulum(), device="cpu")

@@ -73,10 +73,20 @@ def test_env_benchmark_reports_a_ratio(monkeypatch):
     step = BipedalWalkEnv.step
     monkeypatch.setattr(BipedalWalkEnv, "step", lambda self, action: steps.append(1) or step(self, action))
     result = bench.run(steps=100, repeats=1)
-    assert len(steps) == 200  # 100 env steps direct, 100 through gym.make
+    assert len(steps) == 300  # 100 env steps direct, 100 through gym.make, 100 timing the physics' share
     assert result["ticks_per_step"] == 10
+    assert 0.0 < result["physics_share"] < 1.0
     assert result["ratio"] == pytest.approx(result["env_steps_per_s"] * 10 / result["raw_ticks_per_s"])
     assert result["ratio_gym_make"] == pytest.approx(result["gym_make_steps_per_s"] * 10 / result["raw_ticks_per_s"])
+
+
+def test_env_benchmark_digests_change_with_the_physics(monkeypatch):
+    bench = load("bench_env")
+    monkeypatch.setattr(bench, "DIGEST_CASES", {"sine": {"gait": "sine", "theta": bench.SINE}})
+    first = bench.digest(steps=60)
+    assert bench.digest(steps=60) == first  # the same code: the same digest
+    monkeypatch.setattr(bench, "DIGEST_CASES", {"sine": {"gait": "sine", "theta": bench.SINE, "alive_bonus": 0.6}})
+    assert bench.digest(steps=60) != first  # any figure moved: another digest
 
 
 def test_mpc_benchmark_reports_ratios():

@@ -30,7 +30,10 @@ class RLConfig:
     batch_size: int = 256
     buffer_size: int = 1_000_000  # capped at the run's total steps
     gamma: float = 0.99
-    learning_starts: int = 10_000  # uniform-random warm-up steps before the first update
+    learning_starts: int = 10_000  # warm-up steps before the first update
+    # off-policy warm-up actions: "uniform", random in the action box (SB3's, the original's); "policy",
+    # the zero-initialised policy with the exploration noise (TD3): the base controller walks meanwhile
+    warmup: str = "uniform"
     tau: float = 0.005  # target network soft-update rate
     net_arch: tuple[int, ...] = (256, 256)  # actor and critics, ReLU
     train_freq: int = 1  # off-policy: vec-env steps (one step of every training env) between updates
@@ -89,6 +92,8 @@ class RLConfig:
             raise ValueError(f"rl.delta_std must be > 0, got {self.delta_std!r}")
         if self.learning_rate is not None and not self.learning_rate > 0:
             raise ValueError(f"rl.learning_rate must be > 0, got {self.learning_rate!r}")
+        if self.warmup not in ("uniform", "policy"):
+            raise ValueError(f"rl.warmup must be 'uniform' or 'policy', got {self.warmup!r}")
         if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
             raise ValueError(f"rl.updates_per_env_step must be > 0, got {self.updates_per_env_step!r}")
         if not self.net_arch or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.net_arch):
@@ -141,6 +146,8 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
     cls = resolve_agent_class(name)
     if config.residual_penalty and not issubclass(cls, ResidualTD3):
         raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
+    if config.warmup == "policy" and not issubclass(cls, ResidualTD3):
+        raise ValueError(f"{cls.__name__} has no warm-up on its policy; use agent 'td3' or rl.warmup 'uniform'")
     torch.set_num_threads(config.torch_threads)
     if is_random_search(cls):
         model = _make_random_search(cls, env, config, seed, verbose)
@@ -198,6 +205,8 @@ def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: i
     )
     if config.residual_penalty:
         kwargs["residual_penalty"] = config.residual_penalty
+    if config.warmup == "policy":
+        kwargs["warmup_from_policy"] = True
     if issubclass(cls, TD3):
         from stable_baselines3.common.noise import NormalActionNoise
 

@@ -320,6 +320,21 @@ class TrainConfig:
         return hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()
 
 
+# ARRL from a walking gait: a pure black-box warm start on the nominal robot (800 CMA steps, each
+# theta' scored on 2 resets, three CMA-ES side by side with a wide first step: the fast Rose gaits lie
+# on a narrow ridge of omega and A; its 5 best run from every reset, the RL phase starts from the best
+# that never fell), theta' held for the RL phase's first 800 episodes, then the same CMA with H = 3.
+_WALKING_START = {
+    "episodes_per_update": 3,
+    "optimiser_warmup_episodes": 800,
+    "optimiser_sigma": 0.5,
+    "optimiser_restarts": 3,
+    "bb_warmstart_episodes": 800,
+    "bb_warmstart_profile": "nominal",
+    "bb_warmstart_episodes_per_update": 2,
+    "bb_warmstart_finalists": 5,
+}
+
 PRESETS = {
     # The paper's settings (section IV-A and the original code): 3e6 steps, H = 10, optimiser after 1000
     # episodes, plain TD3 on one env, the nominal robot, and the paper's additive residual
@@ -352,14 +367,7 @@ PRESETS = {
         "eval_profile": "randomised:0.1",
         "n_envs": 2,
         "steps": 1_500_000,
-        "episodes_per_update": 3,
-        "optimiser_warmup_episodes": 800,
-        "optimiser_sigma": 0.5,
-        "optimiser_restarts": 3,
-        "bb_warmstart_episodes": 800,
-        "bb_warmstart_profile": "nominal",
-        "bb_warmstart_episodes_per_update": 2,
-        "bb_warmstart_finalists": 5,
+        **_WALKING_START,
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
         "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
@@ -385,14 +393,7 @@ PRESETS = {
         "steps": 3_000_000,
         "n_envs": 16,
         "env_workers": 2,
-        "episodes_per_update": 3,
-        "optimiser_warmup_episodes": 800,
-        "optimiser_sigma": 0.5,
-        "optimiser_restarts": 3,
-        "bb_warmstart_episodes": 800,
-        "bb_warmstart_profile": "nominal",
-        "bb_warmstart_episodes_per_update": 2,
-        "bb_warmstart_finalists": 5,
+        **_WALKING_START,
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
         "rl": {"net_arch": (256, 256), "batch_size": 256, "learning_starts": 10_000, "updates_per_env_step": 0.0625},

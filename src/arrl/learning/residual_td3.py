@@ -1,4 +1,5 @@
-"""SB3's TD3 with an optional pull of the residual toward zero in the actor loss.
+"""SB3's TD3 with an optional pull of the residual toward zero in the actor loss, and an optional
+warm-up on the policy instead of uniform random actions.
 
 With ``residual_penalty`` w > 0 the actor minimises ``-Q(s, pi(s)) / mean|Q| + w * mean(pi(s)^2)``
 (the form of TD3+BC, Fujimoto & Gu 2021, with zero, the base controller alone, as the behaviour
@@ -7,6 +8,12 @@ slope there is extrapolation; plain TD3 follows it to the action bounds, which t
 offsets integrate into a fall within a second. The penalty lets the residual grow only where
 the critic's gain outweighs it. Normalising Q by its batch mean makes w independent of the
 reward scale. With w = 0 (the default) :meth:`train` is SB3's own, unchanged.
+
+``warmup_from_policy``: before ``learning_starts`` SB3 plays uniform random actions in the action
+box. In ARRL that is a residual of up to 0.15 rad on every hind target each step, which topples
+the gait within 1.5 s (docs/learning.md); with this flag the warm-up plays the policy (a
+zero-initialised residual: the base controller) with the exploration noise, as after it. The
+updates still wait for ``learning_starts``.
 """
 
 from __future__ import annotations
@@ -19,13 +26,19 @@ from stable_baselines3 import TD3
 class ResidualTD3(TD3):
     """TD3 whose actor loss may carry ``residual_penalty * mean(a^2)`` (see the module docstring)."""
 
-    residual_penalty = 0.0  # class default: an agent saved by SB3's own TD3 loads as plain TD3
+    residual_penalty = 0.0  # class defaults: an agent saved by SB3's own TD3 loads as plain TD3
+    warmup_from_policy = False
 
-    def __init__(self, *args, residual_penalty: float = 0.0, **kwargs):
+    def __init__(self, *args, residual_penalty: float = 0.0, warmup_from_policy: bool = False, **kwargs):
         if not residual_penalty >= 0:
             raise ValueError(f"residual_penalty must be >= 0, got {residual_penalty}")
         self.residual_penalty = float(residual_penalty)
+        self.warmup_from_policy = bool(warmup_from_policy)
         super().__init__(*args, **kwargs)
+
+    def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
+        # SB3 plays uniform actions while num_timesteps < learning_starts; 0 plays the policy throughout
+        return super()._sample_action(0 if self.warmup_from_policy else learning_starts, action_noise, n_envs)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         if not self.residual_penalty:
