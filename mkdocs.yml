@@ -55,6 +55,7 @@ nav:
   - Results:
       - results/index.md
       - The quick preset: results/training.md
+      - The paper's budget: results/paper-budget.md
       - Earlier presets and probes: results/training-history.md
       - Deployment: results/deployment.md
       - The demo: results/demo.md

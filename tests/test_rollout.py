@@ -174,3 +174,29 @@ def test_action_noise_is_reproducible_and_costs_the_gait():
     assert noisy[0]["returns"] != quiet["returns"]
     with pytest.raises(ValueError):
         RolloutConfig(action_noise=-0.1)
+
+
+@pytest.mark.parametrize("kind", ["gaussian", "ou", "uniform"])
+def test_action_noise_kinds_have_their_std_and_ou_is_correlated(kind):
+    from arrl.experiments.rollout import _ActionNoise
+
+    noise = _ActionNoise(kind, 0.1, 8, 0.02, 0.2, np.random.default_rng(0))
+    draws = np.array([noise() for _ in range(20_000)])
+    assert draws.std() == pytest.approx(0.1, rel=0.05)
+    lag1 = np.corrcoef(draws[:-1, 0], draws[1:, 0])[0, 1]
+    if kind == "ou":
+        assert lag1 == pytest.approx(1 - 0.02 / 0.2, abs=0.03)  # correlated over 0.2 s
+    else:
+        assert abs(lag1) < 0.03
+    if kind == "uniform":
+        assert np.abs(draws).max() <= 0.1 * np.sqrt(3)
+    noise.reset()
+    if kind == "ou":
+        assert not noise.x.any()
+
+
+def test_a_noisy_rollout_repeats_from_its_seed():
+    config = RolloutConfig(gait="sine", episodes=2, action_noise=0.1, action_noise_kind="ou", env_kwargs={"max_steps": 80})
+    assert run_rollout(config)["mean_return"] == run_rollout(config)["mean_return"]
+    with pytest.raises(ValueError, match="action_noise_kind"):
+        RolloutConfig(action_noise_kind="pink")

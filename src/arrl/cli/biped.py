@@ -8,6 +8,7 @@ from arrl.cli.common import CliError, bounded, emit, with_limit, writable_path
 from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, THETA_RANGES
 from arrl.controllers.gaits import GAITS
 from arrl.experiments.gait_search import GaitSearchConfig
+from arrl.experiments.rollout import NOISE_KINDS
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
 
@@ -32,8 +33,11 @@ def register(subparsers) -> None:
                    help="one episode from each reset settle (1-10 ticks) instead of --episodes random resets")
     p.add_argument("--profile", default="nominal", help="reality-gap profile (nominal, randomised:R, low_friction, ...)")
     p.add_argument("--action-noise", type=bounded(limits.ACTION_NOISE), default=0.0,
-                   help=with_limit("std of a Gaussian RL action added to the base controller (exploration it must "
+                   help=with_limit("std of a random RL action added to the base controller (exploration it must "
                                    "survive)", limits.ACTION_NOISE))
+    p.add_argument("--action-noise-kind", choices=NOISE_KINDS, default="gaussian",
+                   help="gaussian: white (TD3's); ou: Ornstein-Uhlenbeck correlated over 0.2 s; uniform: in "
+                        "[-std sqrt 3, std sqrt 3] (std 0.577: SB3's warm-up, uniform in the action box)")
     p.add_argument("--video", help="MP4 of the first episode")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_rollout)
@@ -92,7 +96,7 @@ def cmd_rollout(args) -> int:
     config = RolloutConfig(gait=gait or "sine", theta=None if theta is None else tuple(theta),
                            random_theta=args.random, episodes=args.episodes, seed=args.seed,
                            settle_sweep=args.settle_sweep, video=video, env_kwargs=env_kwargs,
-                           action_noise=args.action_noise)
+                           action_noise=args.action_noise, action_noise_kind=args.action_noise_kind)
     result = run_rollout(config)
     result.pop("config")
     emit(result, args.json, title=f"rollout of the base controller ({result['gait']})")

@@ -77,6 +77,11 @@ class RolloutConfig:
     # std of a Gaussian RL action added to pi_theta' (action units, clipped to [-1, 1]): how much
     # exploration noise the gait survives; 0: the base controller alone
     action_noise: float = 0.0
+    # its kind, each with that std: "gaussian" (white, TD3's), "ou" (Ornstein-Uhlenbeck, SB3's, correlated
+    # over ou_seconds: one slow push of the residual rather than a jitter), "uniform" (in [-std sqrt 3,
+    # std sqrt 3]; std 0.577 is SB3's warm-up, uniform in the action box); each episode starts it afresh
+    action_noise_kind: str = "gaussian"
+    ou_seconds: float = 0.2  # s, correlation time of the "ou" noise
     video: str | None = None  # MP4 of the first episode, or None
     env_kwargs: dict = field(default_factory=dict)  # further BipedalWalkEnv arguments
 
@@ -86,6 +91,10 @@ class RolloutConfig:
             raise ValueError(f"episodes must be >= 1, got {self.episodes}")
         if not self.action_noise >= 0:
             raise ValueError(f"action_noise must be >= 0, got {self.action_noise}")
+        if self.action_noise_kind not in NOISE_KINDS:
+            raise ValueError(f"action_noise_kind must be one of {', '.join(NOISE_KINDS)}, got {self.action_noise_kind!r}")
+        if not self.ou_seconds > 0:
+            raise ValueError(f"ou_seconds must be > 0, got {self.ou_seconds}")
         if self.theta is not None:
             if self.random_theta:
                 raise ValueError("give theta or random_theta, not both")
@@ -101,6 +110,39 @@ class RolloutConfig:
         if self.theta is not None:
             return as_theta(self.theta, self.gait, self.gait_ranges)
         return mid_theta(self.gait, self.gait_ranges)
+
+
+NOISE_KINDS = ("gaussian", "ou", "uniform")
+
+
+def _action_noise(config: RolloutConfig, env) -> "_ActionNoise":
+    return _ActionNoise(config.action_noise_kind, config.action_noise, env.action_space.shape[0],
+                        env.ticks_per_step * env.sim.dt, config.ou_seconds, np.random.default_rng(config.seed))
+
+
+class _ActionNoise:
+    """One draw per step of the kind's noise with stationary std ``std``, from a seeded generator
+    (SB3's action noises draw from NumPy's global one). ``reset`` starts an episode: the OU state
+    back at 0."""
+
+    def __init__(self, kind: str, std: float, n: int, dt: float, ou_seconds: float, rng: np.random.Generator):
+        self.kind, self.std, self.n, self.rng = kind, std, n, rng
+        # OU, x' = x - theta x dt + sigma sqrt(dt) N: stationary std sigma / sqrt(2 theta - theta^2 dt)
+        self.theta, self.dt = 1.0 / ou_seconds, dt
+        self.sigma = std * np.sqrt(2 * self.theta - self.theta**2 * dt)
+        self.x = np.zeros(n)
+
+    def reset(self) -> None:
+        self.x = np.zeros(self.n)
+
+    def __call__(self) -> np.ndarray:
+        if self.kind == "uniform":
+            half = self.std * np.sqrt(3.0)
+            return self.rng.uniform(-half, half, self.n)
+        if self.kind == "ou":
+            self.x = self.x - self.theta * self.x * self.dt + self.sigma * np.sqrt(self.dt) * self.rng.standard_normal(self.n)
+            return self.x
+        return self.std * self.rng.standard_normal(self.n)
 
 
 class _FirstEpisodeFilm:
@@ -133,16 +175,17 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
         resets = [(config.seed + i, None) for i in range(config.episodes)]
     film = _FirstEpisodeFilm(config.video, env) if config.video else None
     try:
-        policy = None
-        if config.action_noise:
-            rng = np.random.default_rng(config.seed)
-            shape = env.action_space.shape
+        noise = _action_noise(config, env) if config.action_noise else None
+        episodes = []
+        for i, (seed, settle) in enumerate(resets):
+            policy = None
+            if noise is not None:
+                noise.reset()
 
-            def policy(_obs):
-                return np.clip(config.action_noise * rng.standard_normal(shape), -1.0, 1.0).astype(np.float32)
+                def policy(_obs):
+                    return np.clip(noise(), -1.0, 1.0).astype(np.float32)
 
-        episodes = [run_episode(env, policy, seed, settle, film if (film and i == 0) else None)
-                    for i, (seed, settle) in enumerate(resets)]
+            episodes.append(run_episode(env, policy, seed, settle, film if (film and i == 0) else None))
     finally:
         if film:
             film.close()
