@@ -230,7 +230,7 @@ class BaseController:
         self._low = np.asarray(config.target_range, float)[:, 0]
         self._high = np.asarray(config.target_range, float)[:, 1]
         self._front_rest = np.array([config.front_abad, config.front_abad, config.front_hip, config.front_hip])
-        self._abd_sign = np.array([1.0, -1.0 if config.abduction_mirrored else 1.0])
+        self._abd_sign = (1.0, -1.0 if config.abduction_mirrored else 1.0)  # FR, FL: mirrored by default
         self._gait = GaitGenerator(self.gait, self.geometry, dt, config.omega_min) if self.gait else None
         self._theta = as_theta(mid_theta(self.gait, ranges) if theta is None else theta, self.gait, ranges)
         self._hind_low, self._hind_high = self._low[HIND_INDEX], self._high[HIND_INDEX]
@@ -302,7 +302,7 @@ class BaseController:
         lean, lean_rate = self.pitch_ref - pitch, -pitch_rate  # e_pitch: positive leaning forward
         u_hip = -(kpp * lean + kdp * lean_rate)
         u_abd = -(kpy * yaw + kdy * yaw_rate)
-        sign_r, sign_l = self._abd_sign.tolist()
+        sign_r, sign_l = self._abd_sign
         return [sign_r * u_abd, sign_l * u_abd, u_hip, u_hip]
 
     def step(self, state, n_ticks: int, front_residual=None, hind_offset=None, front_target=None) -> np.ndarray:

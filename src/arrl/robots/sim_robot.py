@@ -59,6 +59,7 @@ class SimRobot:
         self._commanded_gains: tuple[np.ndarray, np.ndarray] | None = None
         self._commanded_bytes: tuple[bytes, bytes] | None = None  # the gains above, to compare a command's fast
         self._set_draw(ProfileDraw.identity(self._n_bodies))
+        self._start_episode()
 
     @property
     def params(self) -> RobotParams:
@@ -99,9 +100,7 @@ class SimRobot:
             self._set_draw(self.profile.draw(rng, self._n_bodies))
             self._perturber.apply(self.draw)
             self._noise_rng = np.random.default_rng(rng.integers(2**63))
-        self._queue.clear()
-        self._ticks_sent = 0
-        self.sim.data.xfrc_applied[self.sim.trunk_id] = 0.0
+        self._start_episode()
         return self.draw
 
     def use_draw(self, draw: ProfileDraw, noise_seed: int = 0) -> None:
@@ -109,22 +108,25 @@ class SimRobot:
         self._set_draw(draw)
         self._perturber.apply(draw)
         self._noise_rng = np.random.default_rng(noise_seed)
+        self._start_episode()
+
+    def _start_episode(self) -> None:
+        """No delayed command pending, no push on the torso, the push's clock at 0."""
         self._queue.clear()
-        self._ticks_sent = 0
+        self._ticks_sent = 0  # since the episode's first command
+        self.sim.data.xfrc_applied[self.sim.trunk_id] = 0.0
 
     def _set_draw(self, draw: ProfileDraw) -> None:
         self.draw = draw
         # what every read and send asks of the draw, answered once per episode
         self._sensor_error = draw.has_sensor_error
         self._encoder_offset = draw.encoder_offset if draw.encoder_offset.any() else None
-        self._ticks_sent = 0  # since the episode's first command: the push's clock
         self._push_ticks = None
         if draw.push_impulse > 0:
             start = int(round(draw.push_time / self.sim.dt))
             self._push_ticks = (start, start + max(1, int(round(PUSH_SECONDS / self.sim.dt))))
             force = draw.push_impulse / PUSH_SECONDS
             self._push_force = force * np.array([np.cos(draw.push_direction), np.sin(draw.push_direction), 0.0])
-        self.sim.data.xfrc_applied[self.sim.trunk_id] = 0.0
 
     # --- the leg-controller interface -------------------------------------------------------
     def set_gains(self, kp, kd) -> None:
