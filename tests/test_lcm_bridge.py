@@ -175,8 +175,9 @@ def _walking_then(exported, trigger, safety=None):
     (lambda c, r, p: r.emergency_stop(), "emergency stop"),
 ])
 def test_damping_within_one_period_on_pitch_error_and_stop_request(exported, trigger, reason):
-    result, before, after, t0, peer = _walking_then(exported, trigger)
-    assert before and not any(_is_damping(m) for m in before[1:])
+    # A silence longer than a scheduler stall on a loaded 2-core machine: only the trigger faults.
+    result, before, after, t0, peer = _walking_then(exported, trigger, {"time_limit_s": None, "silence_timeout_s": 0.5})
+    assert before and not any(_is_damping(m) for m in before[1:]), f"damping before the trigger: {result.reason}"
     latency = _latency_of_damping(peer, t0)
     assert latency < PERIOD, f"damping {latency * 1000:.1f} ms after the trigger"
     first_damping = next(i for i, m in enumerate(after) if _is_damping(m))
