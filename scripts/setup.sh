@@ -13,3 +13,16 @@ fi
 # lcm: the LCM bridge is tested over LCM's in-process memq:// bus (tests/test_lcm_bridge.py);
 # docs: the docs site is built with mkdocs --strict (tests/test_docs.py)
 .venv/bin/python -m pip install --quiet -e ".[dev,ray,lcm,docs]"
+# Xvfb and xdotool: the live viewer's test (tests/test_play.py) runs `arrl play` on a virtual screen
+# and types keys into it; where they cannot be installed, that test is skipped and says why
+if ! command -v Xvfb >/dev/null || ! command -v xdotool >/dev/null; then
+  sudo=""
+  [ "$(id -u)" = 0 ] || sudo="sudo -n"
+  if command -v apt-get >/dev/null && { [ -z "$sudo" ] || sudo -n true 2>/dev/null; }; then
+    { $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq \
+        xvfb xdotool libgl1 libglx-mesa0 libgl1-mesa-dri >/dev/null; } \
+      || echo "setup: could not install xvfb and xdotool with apt; the viewer test will be skipped" >&2
+  else
+    echo "setup: no apt-get as root; xvfb and xdotool not installed, the viewer test will be skipped" >&2
+  fi
+fi

@@ -29,6 +29,10 @@ class Limit:
                 or not self.low <= value <= self.high or (self.integer and value != int(value)):
             raise ValueError(f"{name} must be in {self}, got {value!r}")
 
+    def clip(self, value: float) -> float:
+        """``value`` moved into the interval (an interactive command stepped past an end)."""
+        return min(max(float(value), self.low), self.high)
+
     def __str__(self) -> str:
         unit = f" {self.unit}" if self.unit else ""
         low, high = (f"{int(self.low)}", f"{int(self.high)}") if self.integer else (f"{self.low:g}", f"{self.high:g}")
@@ -43,6 +47,8 @@ SIM_SECONDS = Limit(0.01, 600.0, "s")  # simulated time of one command (stand, t
 PERTURBATION = Limit(0.0, 0.3, "rad")  # uniform +- on every initial joint angle
 IMAGE_SIZE = Limit(16, 4096, "px", integer=True)  # width or height of a rendered image
 SEED = Limit(0, 2**32 - 1, integer=True)  # numpy's seed range
+WALL_SECONDS = Limit(1.0, 86_400.0, "s")  # wall time of an interactive session
+REALTIME_FACTOR = Limit(0.0, 100.0)  # simulated s per wall s of a live view (0: as fast as it runs)
 EPISODES = Limit(1, 10_000, integer=True)  # episodes of an evaluation or rollout
 ACTION_NOISE = Limit(0.0, 1.0)  # std of a Gaussian RL action (actions lie in [-1, 1])
 SEARCH_BUDGET = Limit(1, 1_000_000, integer=True)  # candidates of a black-box search

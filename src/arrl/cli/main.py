@@ -6,13 +6,13 @@ import os
 import signal
 import sys
 
-from arrl.cli import biped, demo, deploy, quadruped, robot, sweep, train, transition
+from arrl.cli import biped, demo, deploy, play, quadruped, robot, sweep, train, transition
 from arrl.cli.common import USAGE_ERROR, CliError, Parser, one_line
 from arrl.learning.rundir import RunError
 from arrl.sim.render import RenderError
 from arrl.sim.simulator import SimulationUnstable
 
-COMMAND_MODULES = (robot, biped, transition, quadruped, train, demo, sweep, deploy)
+COMMAND_MODULES = (robot, biped, transition, quadruped, train, demo, play, sweep, deploy)
 
 
 def build_parser() -> Parser:
