@@ -59,6 +59,7 @@ nav:
       - Earlier presets and probes: results/training-history.md
       - Deployment: results/deployment.md
       - The demo: results/demo.md
+      - Gaits on four legs: results/gaits.md
       - Timings and benchmarks: results/timings.md
       - The reduced grid: results/reduced-grid.md
       - What the full grid costs: results/sweep-cost.md

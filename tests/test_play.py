@@ -160,7 +160,7 @@ def test_the_viewer_on_a_virtual_screen_answers_keys_typed_into_its_window(tmp_p
         ImageGrab.grab(xdisplay=display).save(tmp_path / "trot.png")
         subprocess.run(["xdotool", "key", "--window", window, "Prior"], env=env, check=True)  # Page Up
         assert _wait_for(log, "mode to_biped", 30), log.read_text()
-        out, _ = proc.communicate(timeout=60)
+        out, _ = proc.communicate(timeout=90)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -40,6 +40,12 @@ class Limit:
 
 
 TROT_VX = Limit(-1.0, 2.0, "m/s")  # forward command of the convex-MPC trot
+# forward command per four-legged gait: the speeds tracked within 10 % for 6 s on the nominal robot
+# (`arrl quad-envelope`, docs/results/gaits.md); the bound's backward commands are not tracked
+QUAD_GAIT_VX = {
+    **{gait: TROT_VX for gait in ("trot", "flying_trot", "pronk", "pace", "gallop", "walk")},
+    "bound": Limit(0.0, 2.0, "m/s"),
+}
 TROT_VY = Limit(-0.8, 0.8, "m/s")  # lateral command
 TROT_YAW_RATE = Limit(-2.5, 2.5, "rad/s")  # turning command
 PUSH = Limit(0.0, 10.0, "N s")  # lateral impulse on the torso (20 N s topples the trot)

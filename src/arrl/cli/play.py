@@ -6,6 +6,7 @@ import sys
 
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, with_limit
+from arrl.controllers.mpc.gait import GAITS
 from arrl.robot.params import MINI_CHEETAH
 
 
@@ -23,6 +24,7 @@ def register(subparsers) -> None:
     source.add_argument("--policy", metavar="RUN_DIR", help="walk on two legs with a training run's best policy and theta'")
     source.add_argument("--params", metavar="FILE", help="walk on two legs with a theta' JSON file (base controller alone)")
     p.add_argument("--robot", choices=(MINI_CHEETAH.name,), default=MINI_CHEETAH.name, help="the robot model")
+    p.add_argument("--gait", choices=tuple(GAITS), default="trot", help="the gait on four legs")
     p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("the start's joint perturbation seed", limits.SEED))
     p.add_argument("--push", type=bounded(limits.PUSH), default=5.0, help=with_limit("impulse of a push key", limits.PUSH))
     p.add_argument("--realtime-factor", type=bounded(limits.REALTIME_FACTOR), default=1.0,
@@ -38,7 +40,7 @@ def cmd_play(args) -> int:
 
     if not has_display():
         raise CliError(NO_DISPLAY)
-    config = PlayConfig(seed=args.seed, push_impulse=args.push, realtime_factor=args.realtime_factor, seconds=args.seconds)
+    config = PlayConfig(seed=args.seed, gait=args.gait, push_impulse=args.push, realtime_factor=args.realtime_factor, seconds=args.seconds)
     try:
         result = play(config, policy_run=args.policy, params_file=args.params,
                       log=lambda line: print(f"play: {line}", file=sys.stderr, flush=True))

@@ -4,12 +4,17 @@ from __future__ import annotations
 
 from arrl import limits
 from arrl.cli.common import bounded, emit, with_limit, writable_path
+from arrl.controllers.mpc.gait import GAITS
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "trot", help="trot under convex MPC and report the tracking",
         description="Exit code 1 when the simulation goes unstable; 2 for a command beyond its limits.")
+    p.add_argument("--gait", choices=tuple(GAITS), default="trot",
+                   help="the moving gait (Cheetah-Software's offset/duration set; docs/limits.md gives each one's speeds)")
+    p.add_argument("--gait-change", action="append", default=[], metavar="T:GAIT", type=_gait_change,
+                   help="change to GAIT T s after the command starts, at its first safe phase (repeatable)")
     p.add_argument("--vx", type=bounded(limits.TROT_VX), default=0.5, help=with_limit("forward command", limits.TROT_VX))
     p.add_argument("--vy", type=bounded(limits.TROT_VY), default=0.0,
                    help=with_limit("lateral command (left positive)", limits.TROT_VY))
@@ -24,6 +29,57 @@ def register(subparsers) -> None:
     p.add_argument("--video", help="MP4 file to record (headless)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_trot)
+    register_envelope(subparsers)
+
+
+def register_envelope(subparsers) -> None:
+    p = subparsers.add_parser(
+        "quad-envelope", help="a four-legged gait's speed envelope under convex MPC, tracked within 10 %%",
+        description="Runs `arrl trot --gait GAIT --vx V` for every V and tables what was tracked.")
+    p.add_argument("--gait", choices=tuple(GAITS), default="trot")
+    p.add_argument("--speeds", default="0.25,0.5,1.0,1.5,2.0", type=_speeds,
+                   help="comma-separated forward commands, m/s (each within the trot's limits)")
+    p.add_argument("--seconds", type=bounded(limits.SIM_SECONDS), default=6.0, help=with_limit("per speed", limits.SIM_SECONDS))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_envelope)
+
+
+def _speeds(text: str) -> tuple[float, ...]:
+    import argparse
+
+    try:
+        speeds = tuple(float(v) for v in text.split(","))
+        for v in speeds:
+            limits.TROT_VX.check("speed", v)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error) if "must be" in str(error) else f"{text!r} is not a list of speeds")
+    return speeds
+
+
+def cmd_envelope(args) -> int:
+    import sys
+
+    from arrl.experiments.trot import speed_envelope
+
+    result = speed_envelope(args.gait, args.speeds, args.seconds, args.seed,
+                            log=lambda line: print(f"envelope: {line}", file=sys.stderr, flush=True))
+    emit(result, args.json, title=f"{args.gait}: speed envelope")
+    return 0
+
+
+def _gait_change(text: str) -> tuple[float, str]:
+    import argparse
+    import math
+
+    t, sep, gait = text.partition(":")
+    try:
+        seconds = float(t)
+    except ValueError:
+        seconds = math.nan
+    if not sep or not math.isfinite(seconds) or seconds < 0 or gait not in GAITS:
+        raise argparse.ArgumentTypeError(f"{text!r} is not T:GAIT with T >= 0 s and GAIT one of {', '.join(GAITS)}")
+    return seconds, gait
 
 
 def cmd_trot(args) -> int:
@@ -31,10 +87,10 @@ def cmd_trot(args) -> int:
     from arrl.experiments.trot import TrotConfig, run_trot
 
     transient = min(2.0, args.seconds / 2)
-    config = TrotConfig(vx=args.vx, vy=args.vy, yaw_rate=args.yaw_rate, seconds=args.seconds, seed=args.seed,
+    config = TrotConfig(gait=args.gait, gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy, yaw_rate=args.yaw_rate, seconds=args.seconds, seed=args.seed,
                         push=args.push, video=video, transient=transient,
                         recovery_window=min(2.0, args.seconds / 2))
     result = run_trot(config)
     result.pop("config")
-    emit(result, args.json, title=f"trot at ({args.vx}, {args.vy}) m/s, {args.yaw_rate} rad/s")
+    emit(result, args.json, title=f"{args.gait} at ({args.vx}, {args.vy}) m/s, {args.yaw_rate} rad/s")
     return 0

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import queue
+import threading
 import time
 from dataclasses import asdict, dataclass
 from typing import Callable
@@ -56,6 +57,7 @@ class PlayConfig:
     """Options of ``arrl play``."""
 
     seed: int = 0  # the start's joint perturbation
+    gait: str = "trot"  # the gait on four legs (arrl.controllers.mpc.gait.GAITS)
     perturbation: float = 0.03  # rad, the start's joint perturbation
     speed_step: float = 0.1  # m/s per Up / Down
     yaw_step: float = 0.25  # rad/s per Left / Right
@@ -72,6 +74,9 @@ class PlayConfig:
         for name in ("push_impulse", "realtime_factor", "perturbation"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        from arrl.controllers.mpc.gait import gait_named
+
+        gait_named(self.gait)
         if self.seconds is not None and not self.seconds > 0:
             raise ValueError(f"seconds must be positive, got {self.seconds}")
 
@@ -237,7 +242,8 @@ class PlaySession:
             self.phase = "quad"
         elif phase == "quad":
             self.command = np.zeros(3)
-            self._run_mode(Trot("trot", speed=0.0, distance=None, seconds=math.inf, chunk_s=self.config.chunk_s))
+            self._run_mode(Trot("trot", speed=0.0, distance=None, seconds=math.inf, chunk_s=self.config.chunk_s,
+                                gait=self.config.gait))
             self.phase = "fallen"  # a trot ends only by a switch, or by a fall of the robot
         elif phase == "up":
             ok = self._run_mode(StopTrot("stop", chunk_s=self.config.chunk_s))["success"]
@@ -356,13 +362,19 @@ def run_viewer(session: PlaySession) -> dict:
     import mujoco.viewer
 
     sim = session.sim
+    before = set(threading.enumerate())
     with mujoco.viewer.launch_passive(sim.model, sim.data, key_callback=session.key,
                                       show_left_ui=False, show_right_ui=False) as viewer:
         with viewer.lock():
             viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
             viewer.cam.trackbodyid = sim.trunk_id
             viewer.cam.distance, viewer.cam.elevation, viewer.cam.azimuth = 1.8, -15.0, 120.0
-        return session.run(_ViewerTick(viewer, session.config))
+        result = session.run(_ViewerTick(viewer, session.config))
+    # the viewer's own thread ends its render loop and frees its window: wait for it, so that
+    # GLFW's shutdown at exit does not race it
+    for thread in set(threading.enumerate()) - before:
+        thread.join(timeout=5.0)
+    return result
 
 
 def play(config: PlayConfig = PlayConfig(), policy_run=None, params_file=None, log=None) -> dict:

@@ -30,6 +30,9 @@ SAMPLE_SECONDS = 0.02  # the run is driven and sampled in chunks of this length
 class TrotConfig:
     """Options of ``arrl trot``. The seed draws the initial joint perturbation and heading."""
 
+    gait: str = "trot"  # the moving gait (arrl.controllers.mpc.gait.GAITS)
+    # (s after the command starts, gait): changes of gait in motion, each at its first safe phase
+    gait_changes: tuple[tuple[float, str], ...] = ()
     vx: float = 0.5  # m/s, forward command (body frame)
     vy: float = 0.0  # m/s, lateral command, left positive
     yaw_rate: float = 0.0  # rad/s, turning command, counter-clockwise positive
@@ -47,13 +50,22 @@ class TrotConfig:
     video_fps: int = 30
 
     def __post_init__(self):
+        from arrl.controllers.mpc.gait import gait_named
+
+        gait_named(self.gait)
+        changes = tuple((float(t), str(g)) for t, g in self.gait_changes)
+        object.__setattr__(self, "gait_changes", changes)
+        for t, g in changes:
+            gait_named(g)
+            if not 0 <= t < self.seconds:
+                raise ValueError(f"a gait change at {t} s lies outside the trot's [0, {self.seconds}) s")
         if not self.seconds > 0 or self.settle < 0 or self.transient < 0:
             raise ValueError("seconds must be positive, settle and transient non-negative")
         if self.transient >= self.seconds:
             raise ValueError(f"transient ({self.transient} s) must be shorter than seconds ({self.seconds} s)")
         if self.perturbation < 0 or self.push < 0 or not self.push_duration > 0:
             raise ValueError("perturbation and push must be >= 0, push_duration > 0")
-        for name, limit in (("vx", limits.TROT_VX), ("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE),
+        for name, limit in (("vx", limits.QUAD_GAIT_VX[self.gait]), ("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE),
                             ("push", limits.PUSH), ("seconds", limits.SIM_SECONDS)):
             limit.check(name, getattr(self, name))
         if self.recovery_window > self.seconds / 2:
@@ -70,7 +82,7 @@ def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) ->
     """Stand, trot at the command for ``seconds``, and measure it."""
     sim = sim or Simulator()
     _start(sim, config)
-    controller = ConvexMPCLocomotion(sim, config.controller)
+    controller = ConvexMPCLocomotion(sim, config.controller, config.gait)
     chunk = sim.ticks(SAMPLE_SECONDS)
     wall = 0.0
 
@@ -114,21 +126,29 @@ def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) ->
         record(sim.state())
         controller.set_command(config.vx, config.vy, config.yaw_rate)
         n_chunks = int(round(config.seconds / SAMPLE_SECONDS))
+        changes = {int(round(t / SAMPLE_SECONDS)): g for t, g in config.gait_changes}
+        gaits = [(config.settle, config.gait)]  # (time, gait) as the controller switched
         for i in range(n_chunks):
             if not upright:
                 break
+            if i in changes:
+                controller.set_gait(changes[i])
             if config.push > 0 and push_at <= i < push_at + push_chunks:
                 left = sim.state().base_rot[:, 1]
                 sim.data.xfrc_applied[trunk, :3] = config.push / config.push_duration * np.array([left[0], left[1], 0.0])
             else:
                 sim.data.xfrc_applied[trunk, :3] = 0.0
             upright = advance(1, record)
+            if controller.gait.name not in ("stand", gaits[-1][1]):
+                gaits.append((sim.time, controller.gait.name))
     finally:
         sim.data.xfrc_applied[trunk, :3] = 0.0
         if writer is not None:
             writer.close()
             renderer.close()
-    return _summary(config, controller, np.array(samples), fell=not upright, wall=wall, sim_seconds=sim.time)
+    result = _summary(config, controller, np.array(samples), fell=not upright, wall=wall, sim_seconds=sim.time)
+    result["gaits"] = [{"time": t, "gait": g} for t, g in gaits]
+    return result
 
 
 def _summary(config: TrotConfig, controller: ConvexMPCLocomotion, samples: np.ndarray, fell: bool, wall: float,
@@ -159,7 +179,8 @@ def _summary(config: TrotConfig, controller: ConvexMPCLocomotion, samples: np.nd
         "max_abs_pitch": float(np.abs(pitch).max()),
         "distance": float(np.linalg.norm(pos[-1, :2] - pos[0, :2])),
         "stick_contact_fraction": float(samples[:, 9].mean()),  # sticks must stay off the floor on four legs
-        "mpc_solve_ms": {"median": float(np.median(solve_ms)), "max": float(solve_ms.max())},
+        "mpc_solve_ms": {"median": float(np.median(solve_ms)), "p99": float(np.percentile(solve_ms, 99)),
+                         "max": float(solve_ms.max())},
         "osqp_ms_median": float(1e3 * np.median(controller.osqp_times)),
         "osqp_iterations_mean": float(np.mean(controller.iterations)),
         "osqp_status": dict(controller.status_counts),
@@ -180,3 +201,37 @@ def _summary(config: TrotConfig, controller: ConvexMPCLocomotion, samples: np.nd
                               and np.abs(roll[tail]).max() < 0.15 and np.abs(pitch[tail]).max() < 0.15),
         }
     return result
+
+
+def speed_envelope(gait: str, speeds, seconds: float = 6.0, seed: int = 0, tolerance: float = 0.1,
+                   log=None) -> dict:
+    """``gait`` commanded at each forward speed of ``speeds`` (m/s) for ``seconds`` on the nominal
+    robot: whether it stayed up and tracked within ``tolerance`` (a fraction of the command, after
+    the transient), with the MPC's solve times and the real-time factor. The envelope is the
+    contiguous run of tracked speeds from the slowest outward, forward and backward."""
+    rows = []
+    for vx in speeds:
+        result = run_trot(TrotConfig(gait=gait, vx=float(vx), seconds=seconds, seed=seed,
+                                     transient=min(2.0, seconds / 2), recovery_window=min(2.0, seconds / 2)))
+        measured = result["mean_velocity_body"][0]
+        tracked = not result["fell"] and abs(measured - vx) <= tolerance * abs(vx)
+        row = {"vx": float(vx), "measured_vx": measured, "fell": result["fell"], "tracked": bool(tracked),
+               "mean_height": result["mean_height"], "max_abs_roll": result["max_abs_roll"],
+               "max_abs_pitch": result["max_abs_pitch"], "solve_ms_median": result["mpc_solve_ms"]["median"],
+               "solve_ms_p99": result["mpc_solve_ms"]["p99"], "real_time_factor": result["real_time_factor"]}
+        rows.append(row)
+        if log is not None:
+            log(f"{gait} vx {vx:.2f}: {'fell' if row['fell'] else f'{measured:.3f} m/s'}"
+                f"{'' if tracked else ' (not tracked)'}")
+    def reach(ordered):
+        top = None
+        for row in ordered:
+            if not row["tracked"]:
+                break
+            top = row["vx"]
+        return top
+
+    forward = sorted((r for r in rows if r["vx"] > 0), key=lambda r: r["vx"])
+    backward = sorted((r for r in rows if r["vx"] < 0), key=lambda r: -r["vx"])
+    return {"gait": gait, "seconds": seconds, "seed": seed, "tolerance": tolerance, "rows": rows,
+            "top_forward": reach(forward), "top_backward": reach(backward)}

@@ -48,7 +48,9 @@ def _brief(transition: TransitionResult) -> dict:
 
 @dataclass
 class Trot:
-    """Trot under convex MPC at ``speed`` until ``distance`` m (None: for ``seconds``) or ``seconds``."""
+    """Move on four legs under convex MPC (in ``gait``, a name of
+    :data:`~arrl.controllers.mpc.gait.GAITS`) at ``speed`` until ``distance`` m (None: for
+    ``seconds``) or ``seconds``."""
 
     name: str = "trot"
     speed: float = 0.4  # m/s
@@ -56,9 +58,10 @@ class Trot:
     seconds: float = 8.0  # s: the time limit (with a distance) or the duration
     chunk_s: float = 0.02  # s between samples
     after: str | None = None  # a mode whose success this one's needs too (trotting on needs four legs)
+    gait: str = "trot"
 
     def run(self, robot: Robot, context: dict, sample: Sample) -> dict:
-        mpc = context["mpc"] = ConvexMPCLocomotion(robot)
+        mpc = context["mpc"] = ConvexMPCLocomotion(robot, gait=self.gait)
         mpc.set_command(self.speed)
         chunk = _ticks(robot, self.chunk_s)
         state = _estimate(robot)

@@ -3,6 +3,10 @@
 A gait is a period, one phase offset per leg and a duty factor: leg i is in stance while
 ``(phase - offset_i) mod 1 < duty``. Trot moves the diagonal pairs (FR, RL) and (FL, RR) half a
 period apart; stand keeps all four feet down.
+
+:data:`GAITS` is Cheetah-Software's set (``ConvexMPCLocomotion``'s constructor, user/MIT_Controller/
+Controllers/convexMPC/ConvexMPCLocomotion.cpp: offsets and durations in tenths of the cycle, legs
+FR, FL, HR, HL as ours), the cycle being the controller's ``gait_period_steps`` MPC periods.
 """
 
 from __future__ import annotations
@@ -19,10 +23,13 @@ class Gait:
     name: str
     offsets: tuple[float, float, float, float]  # stance start of each leg, fraction of the period
     duty: float  # stance fraction of the period; 1 = never lifts a foot
+    period_steps: int | None = None  # cycle in MPC periods; None: the controller's gait_period_steps
 
     def __post_init__(self):
         if not 0 < self.duty <= 1:
             raise ValueError(f"duty must be in (0, 1], got {self.duty}")
+        if self.period_steps is not None and self.period_steps < 2:
+            raise ValueError(f"period_steps must be >= 2, got {self.period_steps}")
 
     def _local(self, phase) -> np.ndarray:
         """Each leg's own phase since its stance began, (..., 4)."""
@@ -47,3 +54,24 @@ class Gait:
 
 TROT = Gait("trot", offsets=(0.0, 0.5, 0.5, 0.0), duty=0.5)
 STAND = Gait("stand", offsets=(0.0, 0.0, 0.0, 0.0), duty=1.0)
+
+GAITS: dict[str, Gait] = {g.name: g for g in (
+    TROT,
+    Gait("flying_trot", offsets=(0.0, 0.5, 0.5, 0.0), duty=0.4),  # "Trot Running": a flight phase between pairs
+    # front pair, then hind pair; at the 10-period cycle (0.26 s) this model falls within 0.5 s at
+    # every speed, at 6 (0.16 s) it tracks 0.25-2 m/s (docs/results/gaits.md)
+    Gait("bound", offsets=(0.5, 0.5, 0.0, 0.0), duty=0.4, period_steps=6),
+    Gait("pronk", offsets=(0.0, 0.0, 0.0, 0.0), duty=0.4),  # all four together
+    Gait("pace", offsets=(0.5, 0.0, 0.5, 0.0), duty=0.5),  # the right pair, then the left
+    Gait("gallop", offsets=(0.0, 0.2, 0.7, 0.9), duty=0.4),  # rotary: FR, FL, then HR, HL
+    Gait("walk", offsets=(0.0, 0.3, 0.5, 0.8), duty=0.5),  # one foot after another
+)}
+
+
+def gait_named(gait: "Gait | str") -> Gait:
+    """A gait of :data:`GAITS` by name (a :class:`Gait` passes through); ValueError naming the known ones."""
+    if isinstance(gait, Gait):
+        return gait
+    if gait not in GAITS:
+        raise ValueError(f"unknown gait {gait!r}; known: {', '.join(GAITS)}")
+    return GAITS[gait]

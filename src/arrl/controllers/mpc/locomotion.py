@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from arrl.controllers.mpc.gait import STAND, TROT, Gait
+from arrl.controllers.mpc.gait import STAND, TROT, Gait, gait_named
 from arrl.controllers.mpc.legs import LegKinematics
 from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig, Solution
 from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew, yaw_rotations
@@ -91,9 +91,11 @@ class ConvexMPCLocomotion:
     Args:
         robot: the robot, in (or near) the quadruped stance; its readings must carry an estimate.
         config: controller options.
+        gait: the gait it moves in (a name of :data:`~arrl.controllers.mpc.gait.GAITS`, or a Gait);
+            :meth:`set_gait` changes it, in motion too.
     """
 
-    def __init__(self, robot: Robot, config: LocomotionConfig = LocomotionConfig()):
+    def __init__(self, robot: Robot, config: LocomotionConfig = LocomotionConfig(), gait: Gait | str = TROT):
         self.robot, self.config = robot, config
         self.dt = robot.dt
         stance = quadruped_stance(robot.params)
@@ -105,9 +107,8 @@ class ConvexMPCLocomotion:
         self.mpc = ConvexMPC(self.body, self.mpc_dt, config.mpc)
         self.body_height = config.body_height if config.body_height is not None else float(stance.base_pos[2])
         self.foot_radius = robot.params.foot_radius
-        self.period_ticks = config.gait_period_steps * config.ticks_per_mpc
-        self.swing_time = (1.0 - TROT.duty) * self.period_ticks * self.dt
-        self.stance_time = TROT.duty * self.period_ticks * self.dt
+        self.moving_gait: Gait = gait_named(gait)  # the gait a trot request starts (stand -> this)
+        self._requested_gait: Gait | None = None  # a gait to change to, in motion, at a safe phase
         self._gains_stance = (np.zeros(3), np.asarray(config.stance_kd, float))
         self._gains_swing = (np.asarray(config.swing_kp, float), np.asarray(config.swing_kd, float))
 
@@ -167,6 +168,34 @@ class ConvexMPCLocomotion:
     def gait_name(self) -> str:
         return self.gait.name
 
+    def set_gait(self, gait: Gait | str) -> None:
+        """Move in ``gait`` from now on: standing, at the next start; in motion, at the first MPC
+        step where the swap is safe (:meth:`_swap_phase`)."""
+        gait = gait_named(gait)
+        if gait is STAND:
+            raise ValueError("stand is not a moving gait; stop() stands the robot")
+        if self.gait is STAND or gait is self.gait:
+            self.moving_gait, self._requested_gait = gait, None
+        else:
+            self._requested_gait = gait
+
+    def _cycle_steps(self, gait: Gait) -> int:
+        return gait.period_steps or self.config.gait_period_steps
+
+    @property
+    def period_ticks(self) -> int:
+        """Leg-controller ticks of the current gait's cycle."""
+        return self._cycle_steps(self.gait) * self.config.ticks_per_mpc
+
+    @property
+    def swing_time(self) -> float:
+        """s a foot of the moving gait is in the air."""
+        return (1.0 - self.moving_gait.duty) * self._cycle_steps(self.moving_gait) * self.config.ticks_per_mpc * self.dt
+
+    @property
+    def stance_time(self) -> float:
+        return self.moving_gait.duty * self._cycle_steps(self.moving_gait) * self.config.ticks_per_mpc * self.dt
+
     def step(self, n_ticks: int) -> None:
         """Advance ``n_ticks`` leg-controller ticks under control: read, command, send, per tick."""
         cfg = self.config
@@ -219,15 +248,21 @@ class ConvexMPCLocomotion:
         self._contact = contact
 
     def _switch_gait(self, state: RobotState) -> None:
-        """Gait changes happen at MPC steps where no foot is in the air."""
-        at_boundary = np.any(np.isclose(self.phase, TROT.boundaries()))
+        """Gait changes happen at MPC steps: to stand at a lift-off or touch-down, from one moving
+        gait to another at the first phase of the new one that is safe from here."""
+        at_boundary = np.any(np.isclose(self.phase, self.gait.boundaries()))
         if self.gait is STAND and self._trot_requested:
-            self.gait, self._gait_tick = TROT, 0
+            self.gait, self._gait_tick = self.moving_gait, 0
             self._still_since = None
-        elif (self.gait is TROT and self._stopping and at_boundary and not np.any(self.ramped_command)
+        elif (self.gait is not STAND and self._stopping and at_boundary and not np.any(self.ramped_command)
               and np.hypot(*state.base_vel[:2]) < self.config.stop_speed):
             self.gait, self._gait_tick = STAND, 0
             self._hold_stand(state)
+        elif self.gait is not STAND and self._requested_gait is not None:
+            step = self._swap_phase(self._requested_gait)
+            if step is not None:
+                self.gait = self.moving_gait = self._requested_gait
+                self._gait_tick, self._requested_gait = step * self.config.ticks_per_mpc, None
         if self.gait is STAND:
             still = (np.hypot(*state.base_vel[:2]) < self.config.settle_speed
                      and abs(state.omega_world[2]) < self.config.settle_yaw_rate)
@@ -235,6 +270,34 @@ class ConvexMPCLocomotion:
                 self._still_since = None
             elif self._still_since is None:
                 self._still_since = state.time
+
+    def _swap_phase(self, new: Gait, tolerance: float = 0.25, landing: float = 0.7) -> int | None:
+        """The MPC step of ``new``'s cycle to continue in from the current phase, or None (not yet).
+
+        A leg the new gait puts in stance must be on the ground now (in stance, lifting only this
+        step, or at least ``landing`` through its swing: gaits with a flight phase, such as the
+        bound, never have all four feet down); a foot on the ground may start its swing at most one
+        MPC step late; no fewer feet may carry the robot than do now (down to two); among the
+        steps that allow it, the one whose swinging legs
+        are nearest where they are in their swing, if no leg's swing jumps by more than
+        ``tolerance`` of a swing."""
+        old_contact, old_progress = self._contact, self.gait.swing_progress(self.phase)
+        steps = self._cycle_steps(new)
+        lift = 1.0 / (steps * (1.0 - new.duty))  # one MPC step, as a fraction of the new swing
+        best, best_cost = None, (tolerance, np.inf)
+        for k in range(steps):
+            contact, progress = new.contact(k / steps), new.swing_progress(k / steps)
+            if np.any(contact & ~old_contact & (old_progress > 1e-9) & (old_progress < landing)):
+                continue  # a foot in mid-air would be planned on the ground
+            if np.any(old_contact & ~contact & (progress > lift + 1e-9)):
+                continue  # a foot on the ground would start its swing more than one MPC step late
+            if contact.sum() < min(2, old_contact.sum()):
+                continue  # fewer feet would carry the robot than do now
+            jump = np.abs(progress - np.where(old_contact, 0.0, old_progress))[~contact]
+            cost = (float(jump.max(initial=0.0)), float(jump.sum()))
+            if cost <= best_cost:
+                best, best_cost = k, cost
+        return best
 
     def _hold_stand(self, state: RobotState) -> None:
         """Standing holds the CoM over the feet's centre and the current heading."""

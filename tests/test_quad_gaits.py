@@ -1,0 +1,105 @@
+"""The four-legged gait set (Cheetah-Software's offset/duration gaits) under convex MPC: the table,
+the safe phase of a change in motion, a run through trot, bound, gallop and back, the per-gait limits."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from arrl import limits
+from arrl.controllers.mpc.gait import GAITS, STAND, TROT, Gait, gait_named
+from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
+from arrl.experiments.trot import TrotConfig, run_trot, speed_envelope
+from arrl.sim.simulator import Simulator
+from arrl.sim.stance import settle_in_stance
+
+
+def test_the_set_is_cheetah_softwares_in_tenths_of_the_cycle():
+    # ConvexMPCLocomotion.cpp: (offsets, durations) in segments of a 10-segment cycle, legs FR, FL, HR, HL
+    expected = {"trot": ((0, 5, 5, 0), 5), "flying_trot": ((0, 5, 5, 0), 4), "bound": ((5, 5, 0, 0), 4),
+                "pronk": ((0, 0, 0, 0), 4), "pace": ((5, 0, 5, 0), 5), "gallop": ((0, 2, 7, 9), 4),
+                "walk": ((0, 3, 5, 8), 5)}
+    assert set(GAITS) == set(expected) == set(limits.QUAD_GAIT_VX)
+    for name, (offsets, duration) in expected.items():
+        assert GAITS[name].offsets == tuple(o / 10 for o in offsets) and GAITS[name].duty == duration / 10
+    assert GAITS["trot"] is TROT and gait_named(TROT) is TROT
+    with pytest.raises(ValueError, match="unknown gait 'canter'; known: trot"):
+        gait_named("canter")
+    with pytest.raises(ValueError, match="period_steps"):
+        Gait("x", (0, 0, 0, 0), 0.5, period_steps=1)
+
+
+def test_each_gaits_contact_pattern_is_what_its_name_says():
+    def stance_sets(gait, n=120):
+        return {tuple(np.flatnonzero(c)) for c in gait.contact(np.arange(n) / n)}
+
+    assert stance_sets(GAITS["trot"]) == {(0, 3), (1, 2)}  # diagonal pairs
+    assert stance_sets(GAITS["pace"]) == {(0, 2), (1, 3)}  # lateral pairs: FR + HR, FL + HL
+    assert stance_sets(GAITS["bound"]) == {(0, 1), (2, 3), ()}  # front pair, hind pair, flights
+    assert stance_sets(GAITS["pronk"]) == {(0, 1, 2, 3), ()}
+    assert () in stance_sets(GAITS["flying_trot"]) and () not in stance_sets(GAITS["trot"])
+    assert all(len(s) >= 1 for s in stance_sets(GAITS["walk"]))
+
+
+def _controller(gait="trot"):
+    sim = Simulator()
+    settle_in_stance(sim, "quadruped", np.random.default_rng(0), 0.0)
+    return ConvexMPCLocomotion(sim, gait=gait)
+
+
+def test_a_gait_change_never_plans_a_foot_in_mid_air_on_the_ground_nor_drops_support():
+    mpc = _controller()
+    mpc.gait, mpc.moving_gait = TROT, TROT
+    for new in (g for g in GAITS.values() if g is not TROT):
+        steps = new.period_steps or mpc.config.gait_period_steps
+        for tick in range(0, mpc.period_ticks, mpc.config.ticks_per_mpc):
+            mpc._gait_tick = tick
+            mpc._contact = TROT.contact((tick - 1) % mpc.period_ticks / mpc.period_ticks)  # the tick before
+            k = mpc._swap_phase(new)
+            if k is None:
+                continue
+            old_progress = TROT.swing_progress(mpc.phase)
+            contact = new.contact(k / steps)
+            mid_air = ~mpc._contact & (old_progress > 1e-9) & (old_progress < 0.7)
+            assert not np.any(contact & mid_air), (new.name, tick, k)
+            assert contact.sum() >= min(2, mpc._contact.sum()), (new.name, tick, k)
+
+
+def test_set_gait_waits_for_a_safe_phase_and_refuses_stand():
+    mpc = _controller("bound")
+    with pytest.raises(ValueError, match="stop"):
+        mpc.set_gait(STAND)
+    mpc.set_gait("gallop")  # standing: the next start uses it
+    assert mpc.moving_gait.name == "gallop" and mpc._requested_gait is None
+
+
+def test_trot_bound_gallop_and_trot_again_in_one_run_without_a_fall():
+    result = run_trot(TrotConfig(gait="trot", vx=1.0, seconds=12.0, seed=3, transient=2.0,
+                                 gait_changes=((3.0, "bound"), (6.0, "gallop"), (9.0, "trot"))))
+    assert not result["fell"]
+    assert [g["gait"] for g in result["gaits"]] == ["trot", "bound", "gallop", "trot"]
+    times = [g["time"] for g in result["gaits"]]
+    assert all(0 <= times[i + 1] - (3.5 + 3 * i) < 0.5 for i in range(3))  # each within a cycle of its request
+    assert result["mean_velocity_body"][0] == pytest.approx(1.0, abs=0.05)
+
+
+@pytest.mark.parametrize("gait", ["bound", "gallop", "walk"])
+def test_a_gait_tracks_one_metre_per_second(gait):
+    result = speed_envelope(gait, [1.0], seconds=4.0)
+    row = result["rows"][0]
+    assert row["tracked"] and not row["fell"] and result["top_forward"] == 1.0
+    assert row["solve_ms_p99"] >= row["solve_ms_median"] > 0
+
+
+def test_the_cli_takes_a_gait_and_refuses_a_speed_beyond_its_limits():
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "arrl.cli.main", "trot", *args], capture_output=True,
+                              text=True, timeout=300)
+
+    done = run("--gait", "bound", "--vx", "-0.5", "--seconds", "1")
+    assert done.returncode == 2 and "vx must be in [0, 2] m/s" in done.stderr
+    done = run("--gait-change", "soon:bound")
+    assert done.returncode == 2 and "T:GAIT" in done.stderr
+    done = run("--gait", "pronk", "--vx", "0.5", "--seconds", "1.5", "--json")
+    assert done.returncode == 0 and '"gait": "pronk"' in done.stdout
