@@ -13,7 +13,8 @@ ppo_2envs  : the quick preset's: SB3 PPO, (128, 128), two envs in subprocesses, 
 td3_2envs  : TD3 with two envs in subprocesses and 0.5 gradient steps per env step (FastTD3's lever);
 td3_fast   : the paper-budget preset's loop (FastTD3's levers on a CPU): TD3 over 16 envs in 2 worker
              processes (one message per worker and step), one gradient step of batch 256 per 16 env steps;
-sac_fast   : the same loop with SAC;
+td3_overlap: td3_fast with each update run while the env workers step (rl.overlap_updates);
+sac_fast   : the same loop as td3_fast with SAC; sac_overlap: with overlapped updates;
 ars_2envs  : sb3-contrib's ARS (a linear residual, 2 x 8 candidates an iteration), two envs in
              subprocesses, each playing a candidate's episode whole (no per-step message);
 ars_2envs_lockstep : the same search stepped through SB3's evaluate_policy, every step a message.
@@ -42,6 +43,12 @@ LOOPS = {
     "td3_fast": ({"agent": "td3", "n_envs": 16, "env_workers": 2,
                   "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
                          "updates_per_env_step": 0.0625}}, 40_000),
+    "td3_overlap": ({"agent": "td3", "n_envs": 16, "env_workers": 2,
+                     "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
+                            "updates_per_env_step": 0.0625, "overlap_updates": True}}, 40_000),
+    "sac_overlap": ({"agent": "sac", "n_envs": 16, "env_workers": 2,
+                     "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
+                            "updates_per_env_step": 0.0625, "overlap_updates": True}}, 40_000),
     "sac_fast": ({"agent": "sac", "n_envs": 16, "env_workers": 2,
                   "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
                          "updates_per_env_step": 0.0625}}, 40_000),

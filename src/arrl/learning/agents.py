@@ -16,7 +16,7 @@ import numpy as np
 from arrl.typed import conform_instance
 
 # "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
-AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "stable_baselines3:SAC", "ppo": "stable_baselines3:PPO",
+AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "arrl.learning.residual_td3:OverlapSAC", "ppo": "stable_baselines3:PPO",
           "ars": "arrl.learning.residual_ars:ResidualARS"}
 # the original's learning rates (TD3, SAC), SB3's PPO default and sb3-contrib's ARS default
 DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4, "ppo": 3e-4, "ars": 0.02}
@@ -41,6 +41,9 @@ class RLConfig:
     # off-policy: gradient steps per env step; set, it overrides gradient_steps as
     # round(ratio * n_envs * train_freq) (FastTD3: many envs, fewer updates per env step)
     updates_per_env_step: float | None = None
+    # off-policy (TD3, SAC): each update runs during the next env step, while the env workers
+    # step (the next action comes from the policy one update earlier; arrl.learning.overlap)
+    overlap_updates: bool = False
     exploration_noise: float = 0.1  # TD3: Gaussian action noise std
     target_noise: float = 0.2  # TD3: target policy smoothing noise
     target_noise_clip: float = 0.5  # TD3
@@ -207,6 +210,12 @@ def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: i
         kwargs["residual_penalty"] = config.residual_penalty
     if config.warmup == "policy":
         kwargs["warmup_from_policy"] = True
+    if config.overlap_updates:
+        from arrl.learning.overlap import OverlappedUpdates
+
+        if not issubclass(cls, OverlappedUpdates):
+            raise ValueError(f"{cls.__name__} cannot overlap its updates; use agent 'td3' or 'sac', or rl.overlap_updates false")
+        kwargs["overlap_updates"] = True
     if issubclass(cls, TD3):
         from stable_baselines3.common.noise import NormalActionNoise
 
