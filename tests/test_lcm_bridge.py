@@ -10,7 +10,7 @@ import pytest
 lcm = pytest.importorskip("lcm")
 
 from arrl.deploy import DeployController, SafetyConfig, load_export  # noqa: E402
-from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot  # noqa: E402
+from arrl.deploy.lcm_bridge import COMMAND_CHANNEL, LcmBridgeConfig, LcmRobot  # noqa: E402
 from arrl.deploy.lcm_types import leg_control_command_lcmt, leg_control_data_lcmt, state_estimator_lcmt  # noqa: E402
 from arrl.deploy.loop import run_realtime  # noqa: E402
 from arrl.robot.attitude import quat_from_rpy  # noqa: E402
@@ -39,7 +39,7 @@ class RobotPeer:
         self.repeat = None
         self._q, self._qd = self.stance.copy(), np.zeros(12)
         self._lock = threading.Lock()
-        self._sub = lc.subscribe("leg_control_command", self._on_command)
+        self._sub = lc.subscribe(COMMAND_CHANNEL, self._on_command)
         self._running = True
         self._thread = threading.Thread(target=self._run, daemon=True)
 

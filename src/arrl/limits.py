@@ -64,6 +64,7 @@ ACTION_GAIN = Limit(0.0, 3.2, "rad per unit action")  # a unit action moves a jo
 POLICY_DT = Limit(0.002, 0.1, "s")  # control period (0.02: the paper's 50 Hz)
 PHYSICS_DT = Limit(0.0001, 0.002, "s")  # leg-controller tick: the simulator's at most the original's 2 ms
 DEPLOY_SECONDS = Limit(0.02, 600.0, "s")  # time limit of one deployment, then the graceful stop
+STAND_SECONDS = Limit(0.0, 60.0, "s")  # the robot-side controller's interpolation to the hand-over stance
 SWEEP_SEEDS = Limit(1, 1000, integer=True)  # trials per method of a sweep (seeds 0..K-1)
 WORKERS = Limit(1, 1024, integer=True)  # trials run or evaluated at once
 VIDEO_SECONDS = Limit(0.0, 600.0, "s")  # a run's closing video (0: none)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from arrl import limits
 from arrl.cli.common import (CliError, add_bounded, add_progressive_options, emit, progressive_config,
-                             writable_folder)
+                             writable_folder, writable_path)
 
 EXPORT_ROOM_BYTES = 10_000_000  # an export is a (128, 128) MLP and two JSON files: well under 1 MB
 
@@ -28,11 +28,16 @@ def register(subparsers) -> None:
         "deploy", help="run an export on the simulator or on a robot over LCM (50 Hz, with safety stops)",
         description="The exported policy with its base controller at 50 Hz: --robot sim plays one episode on the "
                     "MuJoCo simulator under --profile; --robot lcm drives a robot (or Cheetah-Software's simulator) "
-                    "through MIT Cheetah-Software's leg_control_command / leg_control_data / state_estimator "
-                    "messages. Ctrl-C: damping at once. See docs/deployment.md for the safety stops.")
+                    "running the robot-side ArrlBridge_Controller: commands out on arrl_leg_command, the robot's "
+                    "leg_control_data and state_estimator in, in MIT Cheetah-Software's messages. Ctrl-C: damping at "
+                    "once. See docs/deployment.md for the safety stops and the robot side.")
     p.add_argument("export", metavar="EXPORT_DIR", help="folder written by arrl export")
     p.add_argument("--robot", choices=("sim", "lcm"), default="sim")
     p.add_argument("--lcm-url", help="LCM provider URL (default LCM's multicast udpm://239.255.76.67:7667?ttl=255)")
+    p.add_argument("--command-channel", help="lcm: channel the commands go out on (default arrl_leg_command, what the "
+                                             "robot-side ArrlBridge_Controller listens to)")
+    p.add_argument("--data-channel", help="lcm: channel of the robot's joint encoders (default leg_control_data)")
+    p.add_argument("--state-channel", help="lcm: channel of the robot's state estimate (default state_estimator)")
     p.add_argument("--profile", help="sim: reality-gap profile (default: the one the policy was trained on)")
     p.add_argument("--progressive", action="store_true", help="progressive deployment: ramp A, then the residual "
                                                               "(paper eqs. 8-9)")
@@ -42,6 +47,22 @@ def register(subparsers) -> None:
     add_bounded(p, "--seed", limits.SEED, "sim: seed of the episode", default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deploy)
+
+    p = subparsers.add_parser(
+        "robot-params", help="an export's limits and stance for the robot-side ArrlBridge_Controller (Cheetah-Software "
+                             "user-parameter YAML)",
+        description="Writes the user-parameter file of ArrlBridge_Controller, the Cheetah-Software user controller "
+                    "that carries out arrl deploy --robot lcm's commands on the robot: the export's joint and torque "
+                    "limits, gain bounds, the command timeout, the pitch limit and the stance it hands over in. "
+                    "See docs/deployment.md.")
+    p.add_argument("export", metavar="EXPORT_DIR", help="folder written by arrl export")
+    p.add_argument("--out", required=True, help="YAML file to write")
+    p.add_argument("--stance", choices=("export", "quadruped"), default="export",
+                   help="hand-over stance: the export's bipedal one, or the quadruped one (a simulator without "
+                        "the supporting sticks)")
+    add_bounded(p, "--stand-seconds", limits.STAND_SECONDS,
+                "s the robot side takes to bring the joints to the stance (0: it must be put there)", default=3.0)
+    p.set_defaults(func=cmd_robot_params)
 
     p = subparsers.add_parser(
         "deployment-table", help="progressive against direct deployment on the evaluation profiles (docs/deployment.md)",
@@ -76,8 +97,10 @@ def cmd_deploy(args) -> int:
 
     if args.robot == "lcm" and args.profile:
         raise CliError("--profile is for --robot sim (a real robot has no profile)")
-    if args.robot == "sim" and args.lcm_url:
-        raise CliError("--lcm-url is for --robot lcm")
+    lcm_options = {"--lcm-url": args.lcm_url, "--command-channel": args.command_channel,
+                   "--data-channel": args.data_channel, "--state-channel": args.state_channel}
+    if args.robot == "sim" and any(value is not None for value in lcm_options.values()):
+        raise CliError(f"{next(k for k, v in lcm_options.items() if v is not None)} is for --robot lcm")
     export = load_export(args.export)  # refuses a malformed export before any robot is touched
     spec = export.spec
     seconds = args.seconds if args.seconds is not None else (None if args.robot == "sim" else 60.0)
@@ -99,11 +122,16 @@ def cmd_deploy(args) -> int:
                "fault": result["fault"], "clipped_values": result["clipped"]}
         emit(out, args.json, title=f"deploy {args.export}")
         return 0
-    from arrl.deploy.lcm_bridge import DEFAULT_URL, LcmBridgeConfig, LcmRobot
+    from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot
     from arrl.deploy.loop import run_realtime
 
-    robot = LcmRobot(controller.limits, LcmBridgeConfig(url=args.lcm_url or DEFAULT_URL,
-                                                         control_period=spec.policy_dt))
+    chosen = {"url": args.lcm_url, "command_channel": args.command_channel, "data_channel": args.data_channel,
+              "state_channel": args.state_channel}
+    config = LcmBridgeConfig(control_period=spec.policy_dt, **{k: v for k, v in chosen.items() if v is not None})
+    try:
+        robot = LcmRobot(controller.limits, config)
+    except ValueError as error:
+        raise CliError(str(error)) from None
     result = run_realtime(controller, robot)
     periods = result.periods
     out = {"robot": "lcm", "url": robot.config.url, "deployment": "progressive" if args.progressive else "direct",
@@ -111,6 +139,18 @@ def cmd_deploy(args) -> int:
            "mean_rate_hz": (1.0 / (sum(periods) / len(periods))) if periods else None, "sent": robot.sent}
     emit(out, args.json, title=f"deploy {args.export}")
     return 0 if result.ended != "fault" else 1
+
+
+def cmd_robot_params(args) -> int:
+    from arrl.deploy import load_export
+    from arrl.deploy.robot_side import RobotSideParams
+
+    out = writable_path(args.out, (".yaml", ".yml"))
+    export = load_export(args.export)
+    params = RobotSideParams.from_export(export.spec, args.stance, stand_seconds=args.stand_seconds)
+    out.write_text(params.to_yaml(str(args.export)), encoding="utf-8")
+    print(f"arrl robot-params: {out} (hand-over in the {args.stance} stance)")
+    return 0
 
 
 def cmd_deployment_table(args) -> int:

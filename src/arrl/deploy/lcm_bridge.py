@@ -1,13 +1,24 @@
 """The robot over LCM, in MIT Cheetah-Software's message layout (the ``lcm`` optional extra).
 
-:class:`LcmRobot` publishes ``leg_control_command_lcmt`` on ``leg_control_command`` and listens to
-``leg_control_data_lcmt`` (joint encoders) on ``leg_control_data`` and ``state_estimator_lcmt`` on
-``state_estimator``: the channels Cheetah-Software's ``RobotRunner`` uses. Joint arrays are
-leg-major (FR, FL, RR, RL) x (abad, hip, knee), Cheetah-Software's order and ours. The attitude
-is taken from the estimator's quaternion (w, x, y, z) and turned into the project's Y-Z-X
-roll/pitch/yaw (:mod:`arrl.robot.attitude`): the estimator's own Z-Y-X ``rpy`` is singular near
-the bipedal torso's 1.27 rad pitch. Encoder calibration offsets (``encoder_offset``) are subtracted
-from the measured angles and added back to the commanded ones.
+Who publishes what (every channel name is a field of :class:`LcmBridgeConfig`, and an option of
+``arrl deploy --robot lcm``):
+
+- this bridge publishes ``leg_control_command_lcmt`` on ``arrl_leg_command``
+  (:data:`COMMAND_CHANNEL`), 50 Hz. On the robot, the Cheetah-Software user controller
+  ``ArrlBridge_Controller`` (``robot_side/cheetah_software/``) subscribes to it and writes each
+  command to the leg controller every 500 Hz tick, holding the last one, behind safety of its own
+  (docs/deployment.md). Nothing in Cheetah-Software itself listens to commands over LCM;
+- Cheetah-Software's ``RobotRunner`` publishes, every tick, ``leg_control_data_lcmt`` on
+  ``leg_control_data`` (joint encoders) and ``state_estimator_lcmt`` on ``state_estimator``,
+  which the bridge reads, and ``leg_control_command`` (what its leg controller was told: the
+  robot-side controller's output), which the bridge leaves alone.
+
+Joint arrays are leg-major (FR, FL, RR, RL) x (abad, hip, knee), Cheetah-Software's order and
+ours; angles pass through the robot's :class:`~arrl.robot.params.HardwareMap` (the identity for
+the Mini Cheetah). The attitude is taken from the estimator's quaternion (w, x, y, z) and turned
+into the project's Y-Z-X roll/pitch/yaw (:mod:`arrl.robot.attitude`): the estimator's own Z-Y-X
+``rpy`` is singular near the bipedal torso's 1.27 rad pitch. Encoder calibration offsets
+(``encoder_offset``) are subtracted from the measured angles and added back to the commanded ones.
 
 Safety, on top of the controller's own checks:
 
@@ -34,9 +45,13 @@ import numpy as np
 from arrl.deploy.lcm_types import leg_control_command_lcmt, leg_control_data_lcmt, state_estimator_lcmt
 from arrl.robot.interface import N_JOINTS, CommandLimits, LegCommand, RobotReading, RobotState
 from arrl.robot.attitude import rpy_scalar
-from arrl.robot.params import MINI_CHEETAH
+from arrl.robot.params import MINI_CHEETAH, HardwareMap
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=255"  # LCM's default multicast provider
+COMMAND_CHANNEL = "arrl_leg_command"  # what ArrlBridge_Controller listens to
+DATA_CHANNEL = "leg_control_data"  # Cheetah-Software's RobotRunner publishes these two
+STATE_CHANNEL = "state_estimator"
+TELEMETRY_COMMAND_CHANNEL = "leg_control_command"  # RobotRunner's record of its leg commands: read-only
 
 
 @dataclass(frozen=True)
@@ -44,9 +59,9 @@ class LcmBridgeConfig:
     """Where the robot is and how its messages are read."""
 
     url: str = DEFAULT_URL  # LCM provider URL ("memq://" in-process for tests)
-    command_channel: str = "leg_control_command"
-    data_channel: str = "leg_control_data"
-    state_channel: str = "state_estimator"
+    command_channel: str = COMMAND_CHANNEL  # the bridge publishes its commands here
+    data_channel: str = DATA_CHANNEL  # joint encoders, from the robot
+    state_channel: str = STATE_CHANNEL  # the state estimate, from the robot
     control_period: float = 0.02  # s between commands: 50 Hz
     leg_tick: float = 0.002  # s, the robot's leg-controller tick (Cheetah-Software: 500 Hz); it holds a command's first row
     encoder_offset: tuple[float, ...] = (0.0,) * N_JOINTS  # rad, measured minus true joint angle (calibration)
@@ -61,13 +76,16 @@ def quat_to_matrix(quat) -> list[list[float]]:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
 
 
-def command_message(command: LegCommand, encoder_offset: np.ndarray) -> leg_control_command_lcmt:
-    """The first tick of a command in Cheetah-Software's layout (joint-space fields; Cartesian ones zero)."""
+def command_message(command: LegCommand, encoder_offset: np.ndarray,
+                    hardware: HardwareMap = MINI_CHEETAH.hardware) -> leg_control_command_lcmt:
+    """The first tick of a command in Cheetah-Software's layout and joint conventions (joint-space
+    fields; Cartesian ones zero)."""
     msg = leg_control_command_lcmt()
-    q_des = command.first + encoder_offset if not command.damping else command.first
+    q_des = hardware.to_robot(command.first)
+    q_des = q_des + encoder_offset if not command.damping else q_des
     msg.q_des = [float(v) for v in q_des]
-    msg.qd_des = [float(v) for v in command.qd_des]
-    msg.tau_ff = [float(v) for v in command.tau_ff]
+    msg.qd_des = [float(v) for v in hardware.rate_to_robot(command.qd_des)]
+    msg.tau_ff = [float(v) for v in hardware.rate_to_robot(command.tau_ff)]
     msg.kp_joint = [float(v) for v in command.kp]
     msg.kd_joint = [float(v) for v in command.kd]
     return msg  # f_ff, p_des, v_des and the Cartesian gains keep lcm-gen's zeros
@@ -90,6 +108,12 @@ class LcmRobot:
             import lcm
         except ImportError:
             raise ValueError("the LCM bridge needs the lcm package: pip install 'arrl[lcm]'") from None
+        channels = (config.command_channel, config.data_channel, config.state_channel)
+        if not all(isinstance(c, str) and c for c in channels) or len(set(channels)) != 3:
+            raise ValueError(f"the command, data and state channels must be three different names, got {channels}")
+        if config.command_channel == TELEMETRY_COMMAND_CHANNEL:
+            raise ValueError(f"command channel {TELEMETRY_COMMAND_CHANNEL!r} is Cheetah-Software's telemetry of its own "
+                             f"commands, nothing carries it out; use the robot-side controller's {COMMAND_CHANNEL!r}")
         offset = np.asarray(config.encoder_offset, float)
         if offset.shape != (N_JOINTS,) or not np.all(np.isfinite(offset)):
             raise ValueError(f"encoder_offset must be {N_JOINTS} finite numbers")
@@ -162,7 +186,9 @@ class LcmRobot:
         now = self.clock()
         quat = np.asarray(state.quat, float)
         norm = float(np.linalg.norm(quat)) if np.all(np.isfinite(quat)) else np.nan
-        q, qd = np.asarray(data.q, float) - self._offset, np.asarray(data.qd, float)
+        hardware = self.params.hardware
+        q = hardware.from_robot(np.asarray(data.q, float) - self._offset)
+        qd = hardware.rate_from_robot(np.asarray(data.qd, float))
         omega_world = np.asarray(state.omegaWorld, float)
         estimate = None
         if np.isfinite(norm) and 0.9 < norm < 1.1:
@@ -181,7 +207,7 @@ class LcmRobot:
         feet = base_pos + self._legs.foot_positions(q.reshape(4, 3)) @ rot.T
         values = (base_pos, np.asarray(state.vWorld, float), omega_world, np.asarray(state.omegaBody, float), q, qd)
         return RobotState(now, base_pos, np.asarray(quat, float), rot, rpy, values[1], omega_world, values[3], q, qd,
-                          np.asarray(data.tau_est, float), feet, None, None, False,
+                          hardware.rate_from_robot(np.asarray(data.tau_est, float)), feet, None, None, False,
                           bool(all(np.all(np.isfinite(v)) for v in values)))
 
     def set_guard(self, guard: Callable[[RobotReading], str | None]) -> None:
@@ -206,7 +232,7 @@ class LcmRobot:
             self._publish(command)
 
     def _publish(self, command: LegCommand) -> None:
-        msg = command_message(command, self._offset)
+        msg = command_message(command, self._offset, self.params.hardware)
         self.lc.publish(self.config.command_channel, msg.encode())
         self.sent += 1
 

@@ -100,6 +100,37 @@ class StickParams:
 
 
 @dataclass(frozen=True)
+class HardwareMap:
+    """How the model's joint angles read on the robot's leg controller (MIT Cheetah-Software).
+
+    ``robot = sign * model + zero``, per joint in :data:`JOINT_NAMES` order, for angles (and with
+    ``sign`` alone for rates and torques). The model is built in Cheetah-Software's conventions
+    (``MiniCheetah.h``, ``computeLegJacobianAndPosition`` in ``LegController.cpp``): abad about +x,
+    hip and knee about -y, zero with the leg straight down, the same joint order; so the map is
+    the identity, checked foot by foot in ``tests/test_joint_conventions.py``. A robot whose
+    encoders were zeroed elsewhere (the paper's PyBullet model: front hips 0.11 rad, hind hips
+    -0.155 rad) is a ``zero`` here; per-robot calibration stays the bridge's ``encoder_offset``.
+    """
+
+    sign: tuple[float, ...] = (1.0,) * 12
+    zero: tuple[float, ...] = (0.0,) * 12  # rad
+
+    def to_robot(self, q):
+        """Model joint angles (..., 12) as the leg controller reads them."""
+        return np.asarray(self.sign) * np.asarray(q, float) + np.asarray(self.zero)
+
+    def from_robot(self, q):
+        """The leg controller's joint angles (..., 12) as model angles."""
+        return (np.asarray(q, float) - np.asarray(self.zero)) * np.asarray(self.sign)
+
+    def rate_to_robot(self, v):
+        """Joint rates, gains-free quantities that change sign with the axis (qd, tau)."""
+        return np.asarray(self.sign) * np.asarray(v, float)
+
+    rate_from_robot = rate_to_robot  # sign is +-1: its own inverse
+
+
+@dataclass(frozen=True)
 class RobotParams:
     """Everything that defines the quadruped with its sticks. Left-side link values."""
 
@@ -129,6 +160,7 @@ class RobotParams:
     stick: StickParams = StickParams()
     sticks_on: tuple[str, ...] = HIND_LEGS
     ground_friction: float = 1.0  # measured: the tuned gaits fall at 0.5-0.6, fine at 0.8-1.0
+    hardware: HardwareMap = HardwareMap()  # the model's joints on the robot's leg controller
 
     def motor(self, kind: str) -> MotorParams:
         return {"abad": self.abad_motor, "hip": self.hip_motor, "knee": self.knee_motor}[kind]
