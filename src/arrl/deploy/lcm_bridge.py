@@ -207,7 +207,7 @@ class LcmRobot:
         feet = base_pos + self._legs.foot_positions(q.reshape(4, 3)) @ rot.T
         values = (base_pos, np.asarray(state.vWorld, float), omega_world, np.asarray(state.omegaBody, float), q, qd)
         return RobotState(now, base_pos, np.asarray(quat, float), rot, rpy, values[1], omega_world, values[3], q, qd,
-                          hardware.rate_from_robot(np.asarray(data.tau_est, float)), feet, None, None, False,
+                          self.params.hardware.rate_from_robot(np.asarray(data.tau_est, float)), feet, None, None, False,
                           bool(all(np.all(np.isfinite(v)) for v in values)))
 
     def set_guard(self, guard: Callable[[RobotReading], str | None]) -> None:
