@@ -58,6 +58,7 @@ nav:
       - The paper's budget: results/paper-budget.md
       - Earlier presets and probes: results/training-history.md
       - Deployment: results/deployment.md
+      - The bridge over UDP and in MIT's simulator: results/cheetah-software.md
       - The demo: results/demo.md
       - Timings and benchmarks: results/timings.md
       - The reduced grid: results/reduced-grid.md
