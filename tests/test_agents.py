@@ -165,3 +165,50 @@ def test_ars_settings_resolve_and_refuse_bad_values():
             RLConfig(**bad)
     with pytest.raises(ValueError, match="no residual penalty"):
         make_agent("ars", pendulum(), RLConfig(residual_penalty=0.3), seed=0, total_steps=100)
+
+
+class _Order(DummyVecEnv):
+    """Pendulum that notes when a step is sent and when its results are collected."""
+
+    def __init__(self, log):
+        super().__init__([lambda: gym.make("Pendulum-v1")])
+        self.log = log
+
+    def step_async(self, actions):
+        self.log.append("send")
+        super().step_async(actions)
+
+    def step_wait(self):
+        self.log.append("collect")
+        return super().step_wait()
+
+
+@pytest.mark.parametrize("name", ["td3", "sac"])
+def test_overlapped_updates_run_while_a_step_is_out_one_update_behind(name):
+    log = []
+    model = make_agent(name, _Order(log), RLConfig(**SMALL, overlap_updates=True), seed=3, total_steps=120)
+    train = type(model).__mro__[2].train  # SB3's own update, below the mixin
+
+    def noted(self, *args, **kwargs):
+        log.append("update")
+        return train(self, *args, **kwargs)
+
+    type(model).__mro__[2].train = noted
+    try:
+        model.learn(120)
+    finally:
+        type(model).__mro__[2].train = train
+    steps = "".join({"send": "s", "collect": "c", "update": "u"}[e] for e in log)
+    assert steps.count("u") == 120 - SMALL["learning_starts"] - 1  # the last one still pending
+    assert "suc" in steps and "cu" not in steps  # every update between a send and its collect
+    assert model._pending_updates is not None
+    assert model.flush_updates() and not model.flush_updates()
+    plain = trained(name, steps=120)
+    assert plain._n_updates == model._n_updates  # the same updates, run at another time
+    if name == "td3":
+        assert not torch.equal(actor_vector(plain), actor_vector(model))
+
+
+def test_overlap_needs_an_agent_that_has_it():
+    with pytest.raises(ValueError, match="cannot overlap"):
+        make_agent("stable_baselines3:TD3", pendulum(), RLConfig(**SMALL, overlap_updates=True), seed=0, total_steps=100)

@@ -74,6 +74,27 @@ def test_a_hand_edited_config_is_refused_on_resume_by_name(tiny_bb_run, tmp_path
     assert {p: p.stat().st_mtime_ns for p in run.rglob("*") if p.is_file()} == before  # nothing touched
 
 
+def test_a_run_checkpointed_before_a_config_field_existed_resumes(tiny_bb_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_bb_run, run)
+    for path in [run / "config.json", *(run / "checkpoints").glob("ckpt-*/config.json")]:
+        data = json.loads(path.read_text())
+        fields = data.get("config", data)
+        del fields["rl"]["overlap_updates"]  # as an older version wrote them
+        if "sha256" in data:
+            data["sha256"] = "0" * 64  # its hash was of the older field set
+        path.write_text(json.dumps(data))
+        manifest = path.parent / "manifest.json"
+        if path.parent.name.startswith("ckpt-") and manifest.exists():  # as that version's manifest had it
+            from arrl.learning.rundir import sha256
+
+            entries = json.loads(manifest.read_text())
+            entries["files"]["config.json"] = {"size": path.stat().st_size, "sha256": sha256(path)}
+            manifest.write_text(json.dumps(entries))
+    assert main(["train", "--resume", "--out", str(run), "--steps", "180", "--no-progress"]) == 0
+    assert json.loads((run / "config.json").read_text())["history"][-1]["steps"] == [120, 180]
+
+
 def test_the_checkpoint_carries_the_hash_of_its_config(tiny_bb_run):
     from arrl.experiments.policy import load_run_config
 

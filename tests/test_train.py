@@ -565,14 +565,18 @@ def test_a_run_stopped_in_its_warm_start_resumes_from_a_warm_start_checkpoint(tm
 
 # an ARS iteration: 2 x n_delta candidates of one 60-step episode, 2 at a time (one per env)
 AGENT_LOOPS = {"ppo": {"steps": 480, "every": 160, "rl": {"n_steps": 40, "batch_size": 16}},
-               "ars": {"steps": 1440, "every": 480, "rl": {"n_delta": 2}}}
+               "ars": {"steps": 1440, "every": 480, "rl": {"n_delta": 2}},
+               # TD3 whose updates run while the envs step: a checkpoint falls between an update's
+               # request and its run (arrl.learning.overlap)
+               "td3-overlap": {"agent": "td3", "steps": 480, "every": 160,
+                               "rl": {"learning_starts": 60, "batch_size": 32, "overlap_updates": True}}}
 
 
-@pytest.mark.parametrize("agent", ["ppo", "ars"])
+@pytest.mark.parametrize("agent", ["ppo", "ars", "td3-overlap"])
 @pytest.mark.parametrize("fitness_episodes", ["training", "policy_mean"])
 def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch, fitness_episodes, agent):
     loop = AGENT_LOOPS[agent]
-    config = tiny(agent=agent, optimiser="cmaes", n_envs=2, steps=loop["steps"], eval_every=loop["every"],
+    config = tiny(agent=loop.get("agent", agent), optimiser="cmaes", n_envs=2, steps=loop["steps"], eval_every=loop["every"],
                   checkpoint_every=loop["every"], profile="randomised:0.1", fitness_episodes=fitness_episodes,
                   rl=loop["rl"])
     Trainer(config, tmp_path / "straight", show_progress=False).run()
@@ -586,7 +590,7 @@ def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path,
 @pytest.mark.parametrize("agent", ["ppo", "ars"])
 def test_a_run_extended_by_a_resume_continues_as_one_run_of_the_longer_budget(tmp_path, agent):
     loop = AGENT_LOOPS[agent]
-    config = tiny(agent=agent, optimiser="cmaes", n_envs=2, steps=2 * loop["steps"], eval_every=loop["every"],
+    config = tiny(agent=loop.get("agent", agent), optimiser="cmaes", n_envs=2, steps=2 * loop["steps"], eval_every=loop["every"],
                   checkpoint_every=loop["every"], rl=loop["rl"])
     Trainer(config, tmp_path / "straight", show_progress=False).run()
     Trainer(replace(config, steps=loop["steps"]), tmp_path / "extended", show_progress=False).run()

@@ -396,7 +396,9 @@ PRESETS = {
         **_WALKING_START,
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
-        "rl": {"net_arch": (256, 256), "batch_size": 256, "learning_starts": 10_000, "updates_per_env_step": 0.0625},
+        # each update runs while the env workers step (learning/overlap.py): 1.3x the synchronous loop
+        "rl": {"net_arch": (256, 256), "batch_size": 256, "learning_starts": 10_000, "updates_per_env_step": 0.0625,
+               "overlap_updates": True},
         "env_kwargs": {"observe_gait_state": True},
     },
 }

@@ -8,8 +8,8 @@ different cores at the same time. The update sees the same replay buffer as it w
 next transition is stored after the step), but the next action comes from the policy one update
 earlier. A pending update is part of the agent's saved state, so a checkpoint taken between
 the two, and a resume from it, continue the same trajectory; a run's last update stays pending
-in its final checkpoint, so a resume with a larger budget continues as one longer run would
-(the saved policy is one update short of it). :meth:`flush_updates` runs it at once.
+in its final checkpoint (the saved policy is one update short of the run). :meth:`flush_updates`
+runs a pending update at once.
 """
 
 from __future__ import annotations

@@ -566,6 +566,12 @@ class Trainer:
         if recorded.get("sha256") == saved.identity_sha256():
             return
         theirs, ours = recorded.get("config", {}), saved.identity()
+        try:  # recorded before a field existed: the field's default is what that run ran with
+            theirs = TrainConfig(**{**theirs, "steps": saved.steps}).identity()
+        except (TypeError, ValueError):
+            pass  # not a config of this version at all: named field by field below
+        if theirs == ours:
+            return
         differ = sorted(k for k in set(theirs) | set(ours)
                         if json.dumps(theirs.get(k), sort_keys=True) != json.dumps(ours.get(k), sort_keys=True))
         raise RunError(f"--resume: {self.run_dir.config_path} was changed after its checkpoint {newest.name} "
