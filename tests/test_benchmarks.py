@@ -43,8 +43,8 @@ def test_simulator_benchmark_reports_ratios(monkeypatch):
 def test_training_benchmark_reports_ratios_against_the_single_env_loop():
     result = load("bench_train").run(seconds_scale=0.004, episode_steps=30)
     loops = result["loops"]
-    assert list(loops) == ["single_td3", "ppo_2envs", "td3_2envs", "td3_fast", "sac_fast", "ars_2envs",
-                           "ars_2envs_lockstep"]
+    assert list(loops) == ["single_td3", "ppo_2envs", "td3_2envs", "td3_fast", "td3_overlap", "sac_overlap",
+                           "sac_fast", "ars_2envs", "ars_2envs_lockstep"]
     base = loops["single_td3"]["env_steps_per_s"]
     for r in loops.values():
         assert r["steps_per_s_ratio"] == pytest.approx(r["env_steps_per_s"] / base)
@@ -58,7 +58,7 @@ def test_training_benchmark_reports_ratios_against_the_single_env_loop():
         assert loops[name]["final_eval_return"] == loops[name]["theta_alone_return"]
         assert loops[name]["return_gain_per_minute"] == 0.0
     assert loops["ppo_2envs"]["steps"] >= 60
-    for name in ("td3_fast", "sac_fast"):  # 160 steps, 10 of 16 envs; still under learning_starts
+    for name in ("td3_fast", "td3_overlap", "sac_fast", "sac_overlap"):  # 160 steps, 10 of 16 envs; still under learning_starts
         assert loops[name]["steps"] == 160
         assert loops[name]["return_gain_per_minute"] == 0.0
     for name in ("ars_2envs", "ars_2envs_lockstep"):  # one whole iteration: 2 x 8 candidates of a 30-step episode
