@@ -40,11 +40,19 @@ def test_simulator_benchmark_reports_ratios(monkeypatch):
     assert result["contacts"] >= 4  # measured in the quadruped stance, four feet down
 
 
-def test_training_benchmark_reports_ratios_against_the_single_env_loop():
-    result = load("bench_train").run(seconds_scale=0.004, episode_steps=30)
+ALL_LOOPS = ["single_td3", "ppo_2envs", "td3_2envs", "td3_fast", "td3_overlap", "sac_overlap", "sac_fast", "ars_2envs",
+             "ars_2envs_lockstep"]
+SOME_LOOPS = ["single_td3", "td3_2envs", "td3_fast", "td3_overlap", "ars_2envs"]
+
+
+@pytest.mark.parametrize("names", [SOME_LOOPS, pytest.param(ALL_LOOPS, marks=pytest.mark.integration)],
+                         ids=["some", "all"])
+def test_training_benchmark_reports_ratios_against_the_single_env_loop(names):
+    bench = load("bench_train")
+    assert list(bench.LOOPS) == ALL_LOOPS
+    result = bench.run(seconds_scale=0.004, episode_steps=30, loops=names)
     loops = result["loops"]
-    assert list(loops) == ["single_td3", "ppo_2envs", "td3_2envs", "td3_fast", "td3_overlap", "sac_overlap",
-                           "sac_fast", "ars_2envs", "ars_2envs_lockstep"]
+    assert list(loops) == names
     base = loops["single_td3"]["env_steps_per_s"]
     for r in loops.values():
         assert r["steps_per_s_ratio"] == pytest.approx(r["env_steps_per_s"] / base)
@@ -57,11 +65,12 @@ def test_training_benchmark_reports_ratios_against_the_single_env_loop():
         assert loops[name]["steps"] == 60  # max(budget x 0.004, 2 episodes)
         assert loops[name]["final_eval_return"] == loops[name]["theta_alone_return"]
         assert loops[name]["return_gain_per_minute"] == 0.0
-    assert loops["ppo_2envs"]["steps"] >= 60
-    for name in ("td3_fast", "td3_overlap", "sac_fast", "sac_overlap"):  # 160 steps, 10 of 16 envs; still under learning_starts
-        assert loops[name]["steps"] == 160
+    if "ppo_2envs" in loops:
+        assert loops["ppo_2envs"]["steps"] >= 60
+    for name in {"td3_fast", "td3_overlap", "sac_fast", "sac_overlap"} & set(loops):  # 160 steps, 10 of 16 envs;
+        assert loops[name]["steps"] == 160  # still under learning_starts
         assert loops[name]["return_gain_per_minute"] == 0.0
-    for name in ("ars_2envs", "ars_2envs_lockstep"):  # one whole iteration: 2 x 8 candidates of a 30-step episode
+    for name in {"ars_2envs", "ars_2envs_lockstep"} & set(loops):  # one whole iteration: 2 x 8 candidates of 30 steps
         assert loops[name]["steps"] >= 2 * 8 * 30
 
 

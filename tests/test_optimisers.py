@@ -42,7 +42,9 @@ def test_asks_stay_in_bounds_and_improve(name):
     np.testing.assert_array_equal(opt.ask(), opt.recommend())  # past the budget: the recommendation
 
 
-@pytest.mark.parametrize("name", sorted(OPTIMISERS))
+# BO's Gaussian process takes 17 s here: in the integration run (bash scripts/test.sh --all)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.integration) if n == "bo" else n
+                                  for n in sorted(OPTIMISERS)])
 def test_same_seed_same_asks_and_pickle_continues(name):
     run = ask_and_tell
     a, b = ThetaOptimiser(name, LOW, HIGH, 12, seed=3), ThetaOptimiser(name, LOW, HIGH, 12, seed=3)

@@ -188,6 +188,7 @@ def _processes_writing(run: Path) -> list[int]:
     return pids
 
 
+@pytest.mark.integration  # a real sweep each; the default suite keeps the killed-mid-way one
 def test_ctrl_c_stops_the_running_trials_at_their_checkpoint_and_records_them(tmp_path):
     toml = sweep_file(tmp_path, [("td3", "cmaes", "sine")], steps=600, seeds=1)
     sweep, run = tmp_path / "sweep", tmp_path / "sweep" / "trials" / "td3-cmaes-sine-s0"
@@ -206,6 +207,7 @@ def test_ctrl_c_stops_the_running_trials_at_their_checkpoint_and_records_them(tm
     assert _processes_writing(run) == []  # the trial stopped with the sweep
 
 
+@pytest.mark.integration  # a real sweep each; the default suite keeps the killed-mid-way one
 def test_a_failing_trial_is_recorded_and_retried_once_and_the_others_finish(tmp_path, monkeypatch, capsys):
     """Seed 0 fails on its first attempt only, seed 1 on every attempt (both injected before
     `arrl train` starts); seed 2 is left alone."""

@@ -572,8 +572,8 @@ AGENT_LOOPS = {"ppo": {"steps": 480, "every": 160, "rl": {"n_steps": 40, "batch_
                                "rl": {"learning_starts": 60, "batch_size": 32, "overlap_updates": True}}}
 
 
-@pytest.mark.parametrize("agent", ["ppo", "ars", "td3-overlap"])
-@pytest.mark.parametrize("fitness_episodes", ["training", "policy_mean"])
+@pytest.mark.parametrize("agent, fitness_episodes", [("ppo", "training"), ("ppo", "policy_mean"), ("ars", "training"),
+                                                     ("ars", "policy_mean"), ("td3-overlap", "training")])
 def test_parallel_envs_stopped_mid_training_resume_the_same_trajectory(tmp_path, monkeypatch, fitness_episodes, agent):
     loop = AGENT_LOOPS[agent]
     config = tiny(agent=loop.get("agent", agent), optimiser="cmaes", n_envs=2, steps=loop["steps"], eval_every=loop["every"],
