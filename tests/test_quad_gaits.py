@@ -103,3 +103,21 @@ def test_the_cli_takes_a_gait_and_refuses_a_speed_beyond_its_limits():
     assert done.returncode == 2 and "T:GAIT" in done.stderr
     done = run("--gait", "pronk", "--vx", "0.5", "--seconds", "1.5", "--json")
     assert done.returncode == 0 and '"gait": "pronk"' in done.stdout
+
+
+@pytest.mark.parametrize("gait", ["bound", "pace"])
+def test_every_gait_stops_and_stands_still_and_starts_again_in_its_own_gait(gait):
+    mpc = _controller(gait)
+    sim = mpc.robot
+    mpc.set_command(0.4)
+    mpc.step(sim.ticks(2.0))
+    assert mpc.gait.name == gait
+    mpc.stop()
+    start = sim.time
+    while sim.time - start < 4.0 and not mpc.settled:
+        mpc.step(10)
+    assert mpc.settled and not sim.state().fallen, f"{gait}: not still after {sim.time - start:.1f} s"
+    assert sim.time - start < 2.0  # through its stop_via gait (bound: gallop, pace: trot)
+    mpc.set_command(0.4)
+    mpc.step(sim.ticks(1.0))
+    assert mpc.gait.name == gait

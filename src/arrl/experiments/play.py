@@ -246,9 +246,11 @@ class PlaySession:
                                 gait=self.config.gait))
             self.phase = "fallen"  # a trot ends only by a switch, or by a fall of the robot
         elif phase == "up":
-            ok = self._run_mode(StopTrot("stop", chunk_s=self.config.chunk_s))["success"]
-            ok = ok and self._run_mode(StandUp("to_biped"))["success"]
-            self.phase = "walk" if ok else "fallen"
+            if not self._run_mode(StopTrot("stop", chunk_s=self.config.chunk_s))["success"]:
+                # not still in time: on four feet it trots on (a new start), else it fell
+                self.phase = "fallen" if self.sim.state().fallen else "quad"
+                return
+            self.phase = "walk" if self._run_mode(StandUp("to_biped"))["success"] else "fallen"
         elif phase == "walk":
             result = self._run_mode(Walk(self.walker, self.policy, "walk", self.config.walk_seconds, **self._walk_kwargs()))
             self.phase = "fallen" if not result["success"] else "down"

@@ -24,6 +24,7 @@ class Gait:
     offsets: tuple[float, float, float, float]  # stance start of each leg, fraction of the period
     duty: float  # stance fraction of the period; 1 = never lifts a foot
     period_steps: int | None = None  # cycle in MPC periods; None: the controller's gait_period_steps
+    stop_via: str | None = None  # the gait a stop passes through, where this one never stands still itself
 
     def __post_init__(self):
         if not 0 < self.duty <= 1:
@@ -60,9 +61,11 @@ GAITS: dict[str, Gait] = {g.name: g for g in (
     Gait("flying_trot", offsets=(0.0, 0.5, 0.5, 0.0), duty=0.4),  # "Trot Running": a flight phase between pairs
     # front pair, then hind pair; at the 10-period cycle (0.26 s) this model falls within 0.5 s at
     # every speed, at 6 (0.16 s) it tracks 0.25-2 m/s (docs/results/gaits.md)
-    Gait("bound", offsets=(0.5, 0.5, 0.0, 0.0), duty=0.4, period_steps=6),
+    # stopping, it bounds on in place (never still); through the gallop it stands in about 1.3 s
+    Gait("bound", offsets=(0.5, 0.5, 0.0, 0.0), duty=0.4, period_steps=6, stop_via="gallop"),
     Gait("pronk", offsets=(0.0, 0.0, 0.0, 0.0), duty=0.4),  # all four together
-    Gait("pace", offsets=(0.5, 0.0, 0.5, 0.0), duty=0.5),  # the right pair, then the left
+    # the right pair, then the left; in place it sways sideways at up to 0.7 m/s: stops through the trot
+    Gait("pace", offsets=(0.5, 0.0, 0.5, 0.0), duty=0.5, stop_via="trot"),
     Gait("gallop", offsets=(0.0, 0.2, 0.7, 0.9), duty=0.4),  # rotary: FR, FL, then HR, HL
     Gait("walk", offsets=(0.0, 0.3, 0.5, 0.8), duty=0.5),  # one foot after another
 )}

@@ -108,6 +108,7 @@ class ConvexMPCLocomotion:
         self.body_height = config.body_height if config.body_height is not None else float(stance.base_pos[2])
         self.foot_radius = robot.params.foot_radius
         self.moving_gait: Gait = gait_named(gait)  # the gait a trot request starts (stand -> this)
+        self._chosen_gait: Gait = self.moving_gait  # the caller's, which a stop's way through another leaves
         self._requested_gait: Gait | None = None  # a gait to change to, in motion, at a safe phase
         self._gains_stance = (np.zeros(3), np.asarray(config.stance_kd, float))
         self._gains_swing = (np.asarray(config.swing_kp, float), np.asarray(config.swing_kd, float))
@@ -170,10 +171,12 @@ class ConvexMPCLocomotion:
 
     def set_gait(self, gait: Gait | str) -> None:
         """Move in ``gait`` from now on: standing, at the next start; in motion, at the first MPC
-        step where the swap is safe (:meth:`_swap_phase`)."""
+        step where the swap is safe (:meth:`_swap_phase`). A stop passes through the gait's
+        ``stop_via`` where it has one; the next start is in ``gait`` again."""
         gait = gait_named(gait)
         if gait is STAND:
             raise ValueError("stand is not a moving gait; stop() stands the robot")
+        self._chosen_gait = gait
         if self.gait is STAND or gait is self.gait:
             self.moving_gait, self._requested_gait = gait, None
         else:
@@ -256,8 +259,11 @@ class ConvexMPCLocomotion:
             self._still_since = None
         elif (self.gait is not STAND and self._stopping and at_boundary and not np.any(self.ramped_command)
               and np.hypot(*state.base_vel[:2]) < self.config.stop_speed):
-            self.gait, self._gait_tick = STAND, 0
+            self.gait, self._gait_tick, self.moving_gait = STAND, 0, self._chosen_gait
+            self._requested_gait = None
             self._hold_stand(state)
+        elif self.gait is not STAND and self._stopping and self.gait.stop_via and self._requested_gait is None:
+            self._requested_gait = gait_named(self.gait.stop_via)
         elif self.gait is not STAND and self._requested_gait is not None:
             step = self._swap_phase(self._requested_gait)
             if step is not None:
