@@ -53,6 +53,9 @@ SIM_SECONDS = Limit(0.01, 600.0, "s")  # simulated time of one command (stand, t
 PERTURBATION = Limit(0.0, 0.3, "rad")  # uniform +- on every initial joint angle
 IMAGE_SIZE = Limit(16, 4096, "px", integer=True)  # width or height of a rendered image
 SEED = Limit(0, 2**32 - 1, integer=True)  # numpy's seed range
+# the first fresh episode of every evaluation (evaluate, deploy, deployment-table, sim2real): no
+# training or evaluation seed of a run reaches it
+FRESH_EPISODE_SEED = 12345
 WALL_SECONDS = Limit(1.0, 86_400.0, "s")  # wall time of an interactive session
 REALTIME_FACTOR = Limit(0.0, 100.0)  # simulated s per wall s of a live view (0: as fast as it runs)
 EPISODES = Limit(1, 10_000, integer=True)  # episodes of an evaluation or rollout

@@ -73,7 +73,7 @@ def register(subparsers) -> None:
     p.add_argument("--profile", action="append", dest="profiles",
                    help="profile (repeatable; default: the fixed evaluation profiles)")
     add_bounded(p, "--episodes", limits.EPISODES, "episodes per source, profile and deployment", default=5)
-    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=12345)
+    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=limits.FRESH_EPISODE_SEED)
     add_progressive_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_deployment_table)

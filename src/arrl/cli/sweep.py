@@ -67,7 +67,7 @@ def register(subparsers) -> None:
     p.add_argument("--profile", required=True, help="held-out reality-gap profile (arrl/robots/profiles.toml)")
     p.add_argument("--out", required=True, help="tables folder")
     add_bounded(p, "--episodes", limits.EPISODES, "episodes per trial and deployment", default=5)
-    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=12345)
+    add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=limits.FRESH_EPISODE_SEED)
     add_bounded(p, "--workers", limits.WORKERS, "trials evaluated at once", default=1)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sim2real)

@@ -26,9 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from arrl.deploy.controller import DeployController, SafetyConfig
+from arrl.limits import FRESH_EPISODE_SEED as TABLE_SEED
 from arrl.modes.progressive import ProgressiveConfig
-
-TABLE_SEED = 12345  # as arrl evaluate: no training or evaluation seed of a run reaches it
 
 
 def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,

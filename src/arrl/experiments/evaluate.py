@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from arrl.envs.episodes import run_episodes, sb3_policy
+from arrl.limits import FRESH_EPISODE_SEED as DEFAULT_SEED
 
 ROW_FIELDS = ("mean_return", "std_return", "mean_distance", "min_distance", "falls", "mean_steps", "min_steps",
               "returns", "distances", "fell")
 FRICTION_BANDS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)  # lower edges of the bands of falls_by_friction (the last is open)
-DEFAULT_SEED = 12345  # first fresh episode: no training or evaluation seed of a run reaches it
 
 
 def _row(summary: dict) -> dict:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from arrl.experiments.sweep.results import (NO_GAIT, TrialResult, gait_order, load_trials, mean_std,
                                             paper_real_robot, write_csv)
+from arrl.limits import FRESH_EPISODE_SEED
 
 DEPLOYMENTS = {"direct": "Table I: direct deployment", "progressive": "Table II: progressive deployment"}
 FILES = {"direct": "table1_direct", "progressive": "table2_progressive"}
@@ -148,7 +149,7 @@ def _markdown(deployment: str, rows: list[dict], profile: str, episodes: int, no
     return "\n".join(lines)
 
 
-def sim2real(sweep: str | Path, profile: str, out: str | Path, episodes: int = 5, seed: int = 12345,
+def sim2real(sweep: str | Path, profile: str, out: str | Path, episodes: int = 5, seed: int = FRESH_EPISODE_SEED,
              workers: int = 1, progress: bool = True) -> dict:
     """Tables I and II of the sweep's finished trials on ``profile`` into ``out``."""
     from arrl.envs.bipedal import BipedalWalkConfig
