@@ -121,3 +121,23 @@ def test_every_gait_stops_and_stands_still_and_starts_again_in_its_own_gait(gait
     mpc.set_command(0.4)
     mpc.step(sim.ticks(1.0))
     assert mpc.gait.name == gait
+
+
+@pytest.mark.parametrize("profile", ["sensor_lag", "real_robot"])
+def test_a_stop_settles_under_a_noisy_gyro(profile):
+    from arrl.robots.sim_robot import SimRobot
+
+    robot = SimRobot(profile=profile)
+    robot.new_episode(np.random.default_rng(0))
+    settle_in_stance(robot.sim, "quadruped", np.random.default_rng(0), 0.03)
+    mpc = ConvexMPCLocomotion(robot)
+    mpc.set_command(0.4)
+    mpc.step(robot.sim.ticks(2.0))
+    mpc.stop()
+    start, rates = robot.sim.time, []
+    while robot.sim.time - start < 4.0 and not mpc.settled:
+        mpc.step(10)
+        rates.append(robot.read().estimate.omega_world[2])
+    # the gyro's noise alone keeps |yaw rate| above the 0.1 rad/s test sample by sample
+    assert np.std(rates[-20:]) > 0.05
+    assert mpc.settled and robot.sim.time - start < 1.5

@@ -68,6 +68,9 @@ class LocomotionConfig:
     settle_speed: float = 0.05  # m/s, |v_xy| under which a standing robot counts as settled
     settle_yaw_rate: float = 0.1  # rad/s, |omega_z| likewise
     settle_time: float = 0.3  # s the robot must stand still to be settled
+    # s, time constant of the low-pass of |yaw rate| that the settle test also reads: a noisy gyro
+    # (the sensor_lag profile: yaw-rate noise of 0.11 rad/s) never reads still sample by sample
+    settle_filter_s: float = 0.2
     stop_speed: float = 0.1  # m/s, |v_xy| under which a stopping trot may put all feet down
 
     def __post_init__(self):
@@ -77,6 +80,8 @@ class LocomotionConfig:
             raise ValueError(f"leg_update_ticks must be >= 1, got {self.leg_update_ticks}")
         if self.body_height is not None and not 0.1 < self.body_height < 0.4:
             raise ValueError(f"body_height must be in (0.1, 0.4) m, got {self.body_height}")
+        if not self.settle_filter_s > 0:
+            raise ValueError(f"settle_filter_s must be positive, got {self.settle_filter_s}")
         if not self.max_acceleration > 0 or not self.max_yaw_acceleration > 0:
             raise ValueError("command accelerations must be positive")
         for name in ("swing_kp", "swing_kd", "stance_kd"):
@@ -131,6 +136,7 @@ class ConvexMPCLocomotion:
         self._footholds = state.foot_pos.copy()
         self._hold_stand(state)
         self._still_since: float | None = None
+        self._settle_filter: np.ndarray | None = None  # low-passed |yaw rate| while standing
         self.solve_times: list[float] = []  # s of wall time per MPC update (model, QP data, OSQP)
         self.osqp_times: list[float] = []  # s of OSQP's own run time per solve
         self.iterations: list[int] = []
@@ -256,7 +262,7 @@ class ConvexMPCLocomotion:
         at_boundary = np.any(np.isclose(self.phase, self.gait.boundaries()))
         if self.gait is STAND and self._trot_requested:
             self.gait, self._gait_tick = self.moving_gait, 0
-            self._still_since = None
+            self._still_since, self._settle_filter = None, None
         elif (self.gait is not STAND and self._stopping and at_boundary and not np.any(self.ramped_command)
               and np.hypot(*state.base_vel[:2]) < self.config.stop_speed):
             self.gait, self._gait_tick, self.moving_gait = STAND, 0, self._chosen_gait
@@ -270,8 +276,13 @@ class ConvexMPCLocomotion:
                 self.gait = self.moving_gait = self._requested_gait
                 self._gait_tick, self._requested_gait = step * self.config.ticks_per_mpc, None
         if self.gait is STAND:
-            still = (np.hypot(*state.base_vel[:2]) < self.config.settle_speed
-                     and abs(state.omega_world[2]) < self.config.settle_yaw_rate)
+            cfg = self.config
+            speed, yaw_rate = np.hypot(*state.base_vel[:2]), abs(state.omega_world[2])
+            alpha = self.mpc_dt / (cfg.settle_filter_s + self.mpc_dt)
+            if self._settle_filter is None:
+                self._settle_filter = np.array([yaw_rate])
+            self._settle_filter += alpha * (yaw_rate - self._settle_filter)
+            still = speed < cfg.settle_speed and min(yaw_rate, self._settle_filter[0]) < cfg.settle_yaw_rate
             if not still:
                 self._still_since = None
             elif self._still_since is None:
