@@ -36,11 +36,10 @@ def register(subparsers) -> None:
 
 
 def cmd_play(args) -> int:
-    from arrl.experiments.play import PlayConfig, has_display, NO_DISPLAY, play
+    from arrl.experiments.play import PlayConfig, play
 
-    if not has_display():
-        raise CliError(NO_DISPLAY)
-    config = PlayConfig(seed=args.seed, gait=args.gait, push_impulse=args.push, realtime_factor=args.realtime_factor, seconds=args.seconds)
+    config = PlayConfig(seed=args.seed, gait=args.gait, push_impulse=args.push, realtime_factor=args.realtime_factor,
+                        seconds=args.seconds)
     try:
         result = play(config, policy_run=args.policy, params_file=args.params,
                       log=lambda line: print(f"play: {line}", file=sys.stderr, flush=True))

@@ -50,10 +50,13 @@ def _speeds(text: str) -> tuple[float, ...]:
 
     try:
         speeds = tuple(float(v) for v in text.split(","))
-        for v in speeds:
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of speeds") from None
+    for v in speeds:
+        try:
             limits.TROT_VX.check("speed", v)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error) if "must be" in str(error) else f"{text!r} is not a list of speeds")
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
     return speeds
 
 
@@ -87,8 +90,8 @@ def cmd_trot(args) -> int:
     from arrl.experiments.trot import TrotConfig, run_trot
 
     transient = min(2.0, args.seconds / 2)
-    config = TrotConfig(gait=args.gait, gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy, yaw_rate=args.yaw_rate, seconds=args.seconds, seed=args.seed,
-                        push=args.push, video=video, transient=transient,
+    config = TrotConfig(gait=args.gait, gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy,
+                        yaw_rate=args.yaw_rate, seconds=args.seconds, seed=args.seed, push=args.push, video=video, transient=transient,
                         recovery_window=min(2.0, args.seconds / 2))
     result = run_trot(config)
     result.pop("config")

@@ -49,7 +49,12 @@ KEY_HELP = (
     ("Enter", "start again"),
 )
 ACTIONS = frozenset(KEYS.values()) | {"quit"}
-NO_DISPLAY = "arrl play needs a display (DISPLAY is not set); record the same modes with `arrl demo --video FILE`"
+# (vx, yaw rate) steps of the command keys, in units of PlayConfig.speed_step and yaw_step
+COMMAND_STEPS = {"faster": (1, 0), "slower": (-1, 0), "turn_left": (0, 1), "turn_right": (0, -1)}
+
+
+def no_display(why: str = "DISPLAY is not set") -> str:
+    return f"arrl play needs a display ({why}); record the same modes with `arrl demo --video FILE`"
 
 
 @dataclass(frozen=True)
@@ -168,16 +173,12 @@ class PlaySession:
         if action == "reset":
             raise _Switch("reset")
         if phase == "quad" and self.mode == "trot":
-            if action in ("faster", "slower", "turn_left", "turn_right", "start_stop"):
+            if action in COMMAND_STEPS or action == "start_stop":
                 vx, _, yaw = self.command
-                if action == "faster":
-                    vx = limits.TROT_VX.clip(vx + cfg.speed_step)
-                elif action == "slower":
-                    vx = limits.TROT_VX.clip(vx - cfg.speed_step)
-                elif action == "turn_left":
-                    yaw = limits.TROT_YAW_RATE.clip(yaw + cfg.yaw_step)
-                elif action == "turn_right":
-                    yaw = limits.TROT_YAW_RATE.clip(yaw - cfg.yaw_step)
+                if action in COMMAND_STEPS:
+                    d_vx, d_yaw = COMMAND_STEPS[action]
+                    vx = limits.QUAD_GAIT_VX[cfg.gait].clip(vx + d_vx * cfg.speed_step)
+                    yaw = limits.TROT_YAW_RATE.clip(yaw + d_yaw * cfg.yaw_step)
                 elif np.any(self.command != 0):  # start_stop: stop, remembering the command
                     self._last_speed, vx, yaw = vx, 0.0, 0.0
                 else:
@@ -352,14 +353,13 @@ class _ViewerTick:
 
 
 def run_viewer(session: PlaySession) -> dict:
-    """Play ``session`` in MuJoCo's passive viewer; RuntimeError(NO_DISPLAY) without a display."""
+    """Play ``session`` in MuJoCo's passive viewer; RuntimeError(:func:`no_display`) without a display."""
     if not has_display():
-        raise RuntimeError(NO_DISPLAY)
+        raise RuntimeError(no_display())
     import glfw
 
     if not glfw.init():  # checked here: the viewer's own thread would fail where we cannot see it
-        raise RuntimeError(f"{NO_DISPLAY.split(';')[0]} (GLFW could not open {os.environ.get('DISPLAY')!r});"
-                           f"{NO_DISPLAY.split(';')[1]}")
+        raise RuntimeError(no_display(f"GLFW could not open {os.environ.get('DISPLAY')!r}"))
     import mujoco
     import mujoco.viewer
 
@@ -385,8 +385,8 @@ def play(config: PlayConfig = PlayConfig(), policy_run=None, params_file=None, l
     from arrl.experiments.demo import load_walker
     from arrl.sim.simulator import Simulator
 
-    if not has_display():
-        raise RuntimeError(NO_DISPLAY)
+    if not has_display():  # before the walker loads
+        raise RuntimeError(no_display())
     env_config, theta, policy, source = load_walker(policy_run, params_file)
     sim = Simulator(env_config.params, env_config.model_options)
     session = PlaySession(sim, walk_controller(env_config, theta), policy, env_config, config, log)

@@ -223,15 +223,17 @@ def speed_envelope(gait: str, speeds, seconds: float = 6.0, seed: int = 0, toler
         if log is not None:
             log(f"{gait} vx {vx:.2f}: {'fell' if row['fell'] else f'{measured:.3f} m/s'}"
                 f"{'' if tracked else ' (not tracked)'}")
-    def reach(ordered):
-        top = None
-        for row in ordered:
-            if not row["tracked"]:
-                break
-            top = row["vx"]
-        return top
-
     forward = sorted((r for r in rows if r["vx"] > 0), key=lambda r: r["vx"])
     backward = sorted((r for r in rows if r["vx"] < 0), key=lambda r: -r["vx"])
     return {"gait": gait, "seconds": seconds, "seed": seed, "tolerance": tolerance, "rows": rows,
-            "top_forward": reach(forward), "top_backward": reach(backward)}
+            "top_forward": _reach(forward), "top_backward": _reach(backward)}
+
+
+def _reach(rows) -> float | None:
+    """The last command of ``rows`` (ordered outward from 0) before the first one not tracked."""
+    top = None
+    for row in rows:
+        if not row["tracked"]:
+            break
+        top = row["vx"]
+    return top

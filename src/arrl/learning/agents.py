@@ -16,8 +16,8 @@ import numpy as np
 from arrl.typed import conform_instance
 
 # "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
-AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "arrl.learning.residual_td3:OverlapSAC", "ppo": "stable_baselines3:PPO",
-          "ars": "arrl.learning.residual_ars:ResidualARS"}
+AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "arrl.learning.overlap:OverlapSAC",
+          "ppo": "stable_baselines3:PPO", "ars": "arrl.learning.residual_ars:ResidualARS"}
 # the original's learning rates (TD3, SAC), SB3's PPO default and sb3-contrib's ARS default
 DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4, "ppo": 3e-4, "ars": 0.02}
 

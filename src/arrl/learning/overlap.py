@@ -14,6 +14,7 @@ runs a pending update at once.
 
 from __future__ import annotations
 
+from stable_baselines3 import SAC
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 
@@ -44,6 +45,10 @@ class OverlappedUpdates:
     _pending_updates: tuple[int, int] | None = None
     _flushing = False
 
+    def __init__(self, *args, overlap_updates: bool = False, **kwargs):
+        self.overlap_updates = bool(overlap_updates)
+        super().__init__(*args, **kwargs)
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         if self.overlap_updates and not self._flushing:
             self.flush_updates()  # never more than one update behind
@@ -64,6 +69,16 @@ class OverlappedUpdates:
         return True
 
     def collect_rollouts(self, env, *args, **kwargs):
-        if self.overlap_updates and not isinstance(env, _StepWithUpdates):
-            env = _StepWithUpdates(env, self)
+        if self.overlap_updates:
+            wrapped = getattr(self, "_overlap_env", None)  # one wrapper per env, not one per step
+            if wrapped is None or wrapped.venv is not env:
+                wrapped = self._overlap_env = _StepWithUpdates(env, self)
+            env = wrapped
         return super().collect_rollouts(env, *args, **kwargs)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_overlap_env"]
+
+
+class OverlapSAC(OverlappedUpdates, SAC):
+    """SB3's SAC, whose updates may run while the envs step (``overlap_updates``)."""

@@ -1,6 +1,6 @@
 """SB3's TD3 with an optional pull of the residual toward zero in the actor loss, and an optional
-warm-up on the policy instead of uniform random actions; both it and :class:`OverlapSAC` may run
-their updates while the envs step (:mod:`arrl.learning.overlap`).
+warm-up on the policy instead of uniform random actions; its updates may run while the envs step
+(:mod:`arrl.learning.overlap`).
 
 With ``residual_penalty`` w > 0 the actor minimises ``-Q(s, pi(s)) / mean|Q| + w * mean(pi(s)^2)``
 (the form of TD3+BC, Fujimoto & Gu 2021, with zero, the base controller alone, as the behaviour
@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 
-from stable_baselines3 import SAC, TD3
+from stable_baselines3 import TD3
 
 from arrl.learning.overlap import OverlappedUpdates
 
@@ -32,13 +32,11 @@ class ResidualTD3(OverlappedUpdates, TD3):
     residual_penalty = 0.0  # class defaults: an agent saved by SB3's own TD3 loads as plain TD3
     warmup_from_policy = False
 
-    def __init__(self, *args, residual_penalty: float = 0.0, warmup_from_policy: bool = False,
-                 overlap_updates: bool = False, **kwargs):
+    def __init__(self, *args, residual_penalty: float = 0.0, warmup_from_policy: bool = False, **kwargs):
         if not residual_penalty >= 0:
             raise ValueError(f"residual_penalty must be >= 0, got {residual_penalty}")
         self.residual_penalty = float(residual_penalty)
         self.warmup_from_policy = bool(warmup_from_policy)
-        self.overlap_updates = bool(overlap_updates)
         super().__init__(*args, **kwargs)
 
     def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
@@ -71,10 +69,3 @@ class ResidualTD3(OverlappedUpdates, TD3):
         finally:
             del critic.q1_forward  # back to the class's method
 
-
-class OverlapSAC(OverlappedUpdates, SAC):
-    """SB3's SAC, whose updates may run while the envs step (``overlap_updates``)."""
-
-    def __init__(self, *args, overlap_updates: bool = False, **kwargs):
-        self.overlap_updates = bool(overlap_updates)
-        super().__init__(*args, **kwargs)

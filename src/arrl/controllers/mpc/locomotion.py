@@ -112,6 +112,8 @@ class ConvexMPCLocomotion:
         self.mpc = ConvexMPC(self.body, self.mpc_dt, config.mpc)
         self.body_height = config.body_height if config.body_height is not None else float(stance.base_pos[2])
         self.foot_radius = robot.params.foot_radius
+        self.gait: Gait = STAND
+        self.period_ticks = self._cycle_ticks(STAND)  # leg-controller ticks of the current gait's cycle
         self.moving_gait: Gait = gait_named(gait)  # the gait a trot request starts (stand -> this)
         self._chosen_gait: Gait = self.moving_gait  # the caller's, which a stop's way through another leaves
         self._requested_gait: Gait | None = None  # a gait to change to, in motion, at a safe phase
@@ -124,7 +126,6 @@ class ConvexMPCLocomotion:
         self._trot_requested = False
         self._tick = 0
         self._gait_tick = 0
-        self.gait: Gait = STAND
         self._contact = np.ones(N_LEGS, bool)
         self._gain_mask: np.ndarray | None = None
         self._kp = self._kd = None
@@ -136,7 +137,7 @@ class ConvexMPCLocomotion:
         self._footholds = state.foot_pos.copy()
         self._hold_stand(state)
         self._still_since: float | None = None
-        self._settle_filter: np.ndarray | None = None  # low-passed |yaw rate| while standing
+        self._yaw_rate_filtered: float | None = None  # low-passed |yaw rate| while standing
         self.solve_times: list[float] = []  # s of wall time per MPC update (model, QP data, OSQP)
         self.osqp_times: list[float] = []  # s of OSQP's own run time per solve
         self.iterations: list[int] = []
@@ -191,19 +192,22 @@ class ConvexMPCLocomotion:
     def _cycle_steps(self, gait: Gait) -> int:
         return gait.period_steps or self.config.gait_period_steps
 
-    @property
-    def period_ticks(self) -> int:
-        """Leg-controller ticks of the current gait's cycle."""
-        return self._cycle_steps(self.gait) * self.config.ticks_per_mpc
+    def _cycle_ticks(self, gait: Gait) -> int:
+        return self._cycle_steps(gait) * self.config.ticks_per_mpc
+
+    def _enter_gait(self, gait: Gait, step: int = 0) -> None:
+        """Move in ``gait`` from MPC step ``step`` of its cycle on."""
+        self.gait, self.period_ticks = gait, self._cycle_ticks(gait)
+        self._gait_tick = step * self.config.ticks_per_mpc
 
     @property
     def swing_time(self) -> float:
         """s a foot of the moving gait is in the air."""
-        return (1.0 - self.moving_gait.duty) * self._cycle_steps(self.moving_gait) * self.config.ticks_per_mpc * self.dt
+        return (1.0 - self.moving_gait.duty) * self._cycle_ticks(self.moving_gait) * self.dt
 
     @property
     def stance_time(self) -> float:
-        return self.moving_gait.duty * self._cycle_steps(self.moving_gait) * self.config.ticks_per_mpc * self.dt
+        return self.moving_gait.duty * self._cycle_ticks(self.moving_gait) * self.dt
 
     def step(self, n_ticks: int) -> None:
         """Advance ``n_ticks`` leg-controller ticks under control: read, command, send, per tick."""
@@ -261,28 +265,27 @@ class ConvexMPCLocomotion:
         gait to another at the first phase of the new one that is safe from here."""
         at_boundary = np.any(np.isclose(self.phase, self.gait.boundaries()))
         if self.gait is STAND and self._trot_requested:
-            self.gait, self._gait_tick = self.moving_gait, 0
-            self._still_since, self._settle_filter = None, None
+            self._enter_gait(self.moving_gait)
+            self._still_since, self._yaw_rate_filtered = None, None
         elif (self.gait is not STAND and self._stopping and at_boundary and not np.any(self.ramped_command)
               and np.hypot(*state.base_vel[:2]) < self.config.stop_speed):
-            self.gait, self._gait_tick, self.moving_gait = STAND, 0, self._chosen_gait
-            self._requested_gait = None
+            self._enter_gait(STAND)
+            self.moving_gait, self._requested_gait = self._chosen_gait, None
             self._hold_stand(state)
         elif self.gait is not STAND and self._stopping and self.gait.stop_via and self._requested_gait is None:
             self._requested_gait = gait_named(self.gait.stop_via)
         elif self.gait is not STAND and self._requested_gait is not None:
             step = self._swap_phase(self._requested_gait)
             if step is not None:
-                self.gait = self.moving_gait = self._requested_gait
-                self._gait_tick, self._requested_gait = step * self.config.ticks_per_mpc, None
+                self.moving_gait, self._requested_gait = self._requested_gait, None
+                self._enter_gait(self.moving_gait, step)
         if self.gait is STAND:
             cfg = self.config
             speed, yaw_rate = np.hypot(*state.base_vel[:2]), abs(state.omega_world[2])
             alpha = self.mpc_dt / (cfg.settle_filter_s + self.mpc_dt)
-            if self._settle_filter is None:
-                self._settle_filter = np.array([yaw_rate])
-            self._settle_filter += alpha * (yaw_rate - self._settle_filter)
-            still = speed < cfg.settle_speed and min(yaw_rate, self._settle_filter[0]) < cfg.settle_yaw_rate
+            filtered = yaw_rate if self._yaw_rate_filtered is None else self._yaw_rate_filtered
+            self._yaw_rate_filtered = filtered = filtered + alpha * (yaw_rate - filtered)
+            still = speed < cfg.settle_speed and min(yaw_rate, filtered) < cfg.settle_yaw_rate
             if not still:
                 self._still_since = None
             elif self._still_since is None:
