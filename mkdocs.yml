@@ -51,6 +51,7 @@ nav:
       - Examples: examples.md
       - Command limits: limits.md
       - Model notes: model.md
+      - Robots, and how to add one: robots.md
       - Layout: layout.md
   - Results:
       - results/index.md
@@ -73,7 +74,7 @@ nav:
           - results/reduced-grid/sim2real/orderings.md
   - API reference:
       - arrl: api/arrl.md
-      - arrl.robot: api/robot.md
+      - arrl.model: api/model.md
       - arrl.sim: api/sim.md
       - arrl.robots: api/robots.md
       - arrl.controllers: api/controllers.md

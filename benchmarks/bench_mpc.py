@@ -24,7 +24,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig  # noqa: E402
-from arrl.robot.poses import quadruped_stance  # noqa: E402
+from arrl.model.poses import quadruped_stance  # noqa: E402
 from arrl.sim.simulator import Simulator  # noqa: E402
 
 

@@ -16,7 +16,7 @@ import json
 
 import mujoco
 
-from arrl.robot.poses import quadruped_stance
+from arrl.model.poses import quadruped_stance
 from arrl.sim.simulator import Simulator
 from timing import best_rate  # benchmarks/timing.py: run as scripts, this folder is on the path
 

@@ -1,6 +1,6 @@
 """Evaluate a run folder on every fixed evaluation profile and plot the table.
 
-For each profile of ``arrl.robots.profiles.evaluation_profiles()`` (the robots no preset trains on:
+For each profile of ``arrl.sim.profiles.evaluation_profiles()`` (the robots no preset trains on:
 ``low_friction``, ``heavy_soft``, ``sensor_lag``, ``real_robot``), the run's best policy and its
 theta' alone (zero residual) play the same fresh episodes (``arrl evaluate``'s rows). The script
 writes the table as Markdown and CSV and a figure of distance and falls per profile.
@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from arrl.experiments.evaluate import DEFAULT_SEED, evaluate_run
-from arrl.robots.profiles import evaluation_profiles
+from arrl.sim.profiles import evaluation_profiles
 
 ROWS = ("policy", "theta_alone")  # the policy, and its theta' with zero residual, on the same episodes
 COLUMNS = ("profile", "row", "mean_return", "mean_distance", "min_distance", "falls", "episodes")

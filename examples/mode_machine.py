@@ -15,7 +15,7 @@ import json
 import numpy as np
 
 from arrl.envs.bipedal import BipedalWalkConfig, walk_controller
-from arrl.experiments.demo import DEFAULT_PARAMS  # the shipped Sine theta' (assets/theta/sine.json)
+from arrl.experiments.demo import DEFAULT_THETA_FILE  # the shipped Sine theta' (robots/mini_cheetah/theta/sine.json)
 from arrl.experiments.rollout import read_params_file
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
 from arrl.sim.simulator import Simulator
@@ -27,13 +27,13 @@ def main(argv=None) -> dict:
     p.add_argument("--speed", type=float, default=0.4, help="trot speed (m/s)")
     p.add_argument("--trot-distance", type=float, default=1.0, help="m to trot before stopping")
     p.add_argument("--walk-seconds", type=float, default=10.0, help="s of walking on two legs at most")
-    p.add_argument("--params", default=str(DEFAULT_PARAMS), help="theta' JSON file (arrl gait-search --out)")
+    p.add_argument("--params", default=str(DEFAULT_THETA_FILE), help="theta' JSON file (arrl gait-search --out)")
     p.add_argument("--seed", type=int, default=0, help="the start's joint perturbation")
     args = p.parse_args(argv)
 
     gait, theta = read_params_file(args.params)
     config = BipedalWalkConfig(gait=gait)
-    sim = Simulator(config.params, config.model_options)
+    sim = Simulator(config.robot_params, config.model_options)
     settle_in_stance(sim, "quadruped", np.random.default_rng(args.seed), 0.03)  # four feet down, slightly perturbed
 
     walker = walk_controller(config, theta)  # pi_theta' alone; pass a policy to Walk and Kneel for a residual

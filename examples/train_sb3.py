@@ -17,7 +17,7 @@ import gymnasium as gym
 from stable_baselines3 import PPO
 
 import arrl  # noqa: F401  registers arrl/BipedalWalk-v0
-from arrl.experiments.demo import DEFAULT_PARAMS  # the shipped Sine theta' (assets/theta/sine.json)
+from arrl.experiments.demo import DEFAULT_THETA_FILE  # the shipped Sine theta' (robots/mini_cheetah/theta/sine.json)
 from arrl.experiments.rollout import read_params_file
 
 
@@ -30,7 +30,7 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=None, help="folder for model.zip and result.json")
     args = p.parse_args(argv)
 
-    gait, theta = read_params_file(DEFAULT_PARAMS)
+    gait, theta = read_params_file(DEFAULT_THETA_FILE)
     env = gym.make("arrl/BipedalWalk-v0", gait=gait, theta=tuple(theta), profile=args.profile,
                    max_steps=args.episode_steps)
     n_steps = min(1024, max(64, args.steps // 2))  # one rollout is at least two updates' worth of a smoke run

@@ -131,7 +131,7 @@ def test_a_malformed_deploy_json_reaches_no_robot(exported, tmp_path, capsys, ro
     edit, names = SPEC_CASES[case]
     folder = _spoilt(exported, tmp_path, edit_spec=edit)
     extra = ["--lcm-url", "memq://"] if robot == "lcm" else []
-    line = _refused(capsys, ["deploy", str(folder), "--robot", robot, "--seconds", "1", *extra], names)
+    line = _refused(capsys, ["deploy", str(folder), "--target", robot, "--seconds", "1", *extra], names)
     assert "deploy.json" in line
     assert robots == []  # no robot built, no command sent
 
@@ -140,7 +140,7 @@ def test_a_malformed_deploy_json_reaches_no_robot(exported, tmp_path, capsys, ro
 def test_a_malformed_manifest_reaches_no_robot(exported, tmp_path, capsys, robots, case):
     edit, names = MANIFEST_CASES[case]
     folder = _spoilt(exported, tmp_path, edit_manifest=edit)
-    line = _refused(capsys, ["deploy", str(folder), "--robot", "sim", "--seconds", "1"], names)
+    line = _refused(capsys, ["deploy", str(folder), "--target", "sim", "--seconds", "1"], names)
     assert "manifest.json" in line
     assert robots == []
 
@@ -150,13 +150,13 @@ def test_a_malformed_manifest_reaches_no_robot(exported, tmp_path, capsys, robot
 @pytest.mark.parametrize("robot", ["sim", "lcm"])
 def test_deploy_options_out_of_bounds_reach_no_robot(exported, capsys, robots, option, value, robot):
     extra = ["--lcm-url", "memq://"] if robot == "lcm" else []
-    _refused(capsys, ["deploy", str(exported[1]), "--robot", robot, option, value, *extra], option)
+    _refused(capsys, ["deploy", str(exported[1]), "--target", robot, option, value, *extra], option)
     assert robots == []
 
 
 def test_the_schema_accepts_the_export_as_written(exported, robots, capsys):
     """The cases above fail for their edit alone: the untouched export deploys."""
-    assert main(["deploy", str(exported[1]), "--robot", "sim", "--seconds", "0.1", "--json"]) == 0
+    assert main(["deploy", str(exported[1]), "--target", "sim", "--seconds", "0.1", "--json"]) == 0
     assert "SimulatedRobot.send" in robots
     capsys.readouterr()
 
@@ -165,8 +165,8 @@ def test_runtime_limits_are_the_robots_whatever_the_spec_says(exported):
     """A spec built in code that skips the schema still cannot widen the robot's limits."""
     from dataclasses import replace
 
-    from arrl.robot.interface import CommandLimits
-    from arrl.robot.params import MINI_CHEETAH
+    from arrl.model.interface import CommandLimits
+    from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH
 
     spec = load_export(exported[1]).spec
     wide = replace(spec, torque_limits=(1e9,) * 12, joint_limits=((-9.0, 9.0),) * 12)

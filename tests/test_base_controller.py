@@ -15,11 +15,11 @@ from arrl.controllers.base_controller import (
     gait_shape,
     theta_bounds,
 )
-from arrl.robot.attitude import matrix_from_rpy, rpy_rates, rpy_rates_scalar
-from arrl.robot.kinematics import leg_fk
-from arrl.robot.params import JOINT_NAMES
-from arrl.robot.poses import biped_stance
-from arrl.robot.interface import RobotState
+from arrl.model.attitude import matrix_from_rpy, rpy_rates, rpy_rates_scalar
+from arrl.model.kinematics import leg_fk
+from arrl.model.params import JOINT_NAMES
+from arrl.model.poses import biped_stance
+from arrl.model.interface import RobotState
 
 FR_HIP, FL_HIP = JOINT_NAMES.index("FR_hip"), JOINT_NAMES.index("FL_hip")
 FR_ABAD, FL_ABAD = JOINT_NAMES.index("FR_abad"), JOINT_NAMES.index("FL_abad")

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import arrl.envs  # noqa: F401  (registers the env)
 from arrl.controllers.base_controller import BaseControllerConfig, THETA_NAMES
 from arrl.envs.bipedal import OBSERVATION_NAMES, BipedalWalkConfig, BipedalWalkEnv
-from arrl.robot.params import JOINT_NAMES
+from arrl.model.params import JOINT_NAMES
 
 PD_ONLY = (0.0, 0.0, 0.02, 0.002, 0.0, 0.0, 0.0)
 SINE = (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)  # a walking Sine gait found by CMA

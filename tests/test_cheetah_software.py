@@ -8,7 +8,7 @@ real path"); skipped elsewhere. It runs what was built, it builds nothing.
                                                       # arrl-bridge-user-parameters.yaml
 
 MIT's simulator has no supporting sticks, so the check is the quadruped stance: the controller's
-own stand, the hand-over to `arrl deploy --robot lcm`, and damping 100 ms after the Python side
+own stand, the hand-over to `arrl deploy --target lcm`, and damping 100 ms after the Python side
 is killed. The simulator's panel is clicked with xdotool (robot type, "Simulator", "Start"), at its
 positions on a 1600 x 1300 virtual screen.
 """
@@ -79,7 +79,7 @@ def test_stand_hand_over_and_damping_after_the_python_side_is_killed_in_mits_sim
             procs.append(subprocess.Popen(["./user/ArrlBridge_Controller/arrl_bridge_ctrl", "m", "s"], cwd=build,
                                           env=env, stdout=log, stderr=subprocess.STDOUT))
         assert _wait_for(ctrl_log, r"STAND -> READY", 30), ctrl_log.read_text()
-        deploy = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "deploy", str(exported[1]), "--robot", "lcm",
+        deploy = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "deploy", str(exported[1]), "--target", "lcm",
                                    "--seconds", "10"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         assert _wait_for(ctrl_log, r"READY -> BRIDGE: hand-over", 30), ctrl_log.read_text()
         time.sleep(1.0)

@@ -31,7 +31,7 @@ def nulls(data: dict, prefix: str = "") -> set[str]:
 def test_env_options_are_bipedal_walk_config_fields_with_its_defaults():
     env = {f.name: f for f in dataclasses.fields(BipedalWalkConfig)}
     options = dataclasses.fields(TrainEnvConfig)
-    assert {f.name for f in options} == set(env) - {"gait", "base_controller", "residual_scale", "residual_form",
+    assert {f.name for f in options} == set(env) - {"robot", "gait", "base_controller", "residual_scale", "residual_form",
                                                      "profile", "theta", "controller", "params", "model_options"}
     for f in options:
         assert (f.type, f.default) == (env[f.name].type, env[f.name].default), f.name

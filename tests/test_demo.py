@@ -4,11 +4,11 @@ import json
 
 import pytest
 
-from arrl.experiments.demo import DEFAULT_PARAMS, DemoConfig, MODES, run_demo
+from arrl.experiments.demo import DEFAULT_THETA_FILE, DemoConfig, MODES, run_demo
 
 
 def test_shipped_default_was_made_by_a_project_command():
-    saved = json.loads(DEFAULT_PARAMS.read_text())
+    saved = json.loads(DEFAULT_THETA_FILE.read_text())
     assert saved["search"]["command"].startswith("arrl gait-search")
     assert saved["rollout"]["falls"] == 0
 

@@ -10,7 +10,7 @@ import pytest
 from arrl.cli.main import main
 from arrl.deploy import DeployController, DeploymentSchedule, ProgressiveConfig, SafetyConfig, load_export
 from arrl.deploy.loop import run_episode
-from arrl.robot.interface import RobotReading
+from arrl.model.interface import RobotReading
 from arrl.deploy.sim import SimulatedRobot
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S
 
@@ -230,11 +230,11 @@ def test_progressive_deployment_walks_and_ramps_fully(exported):
 
 
 def test_deploy_cli_on_the_simulator_with_a_time_limit(exported, capsys):
-    assert main(["deploy", str(exported[1]), "--robot", "sim", "--profile", "sensor_lag", "--progressive",
+    assert main(["deploy", str(exported[1]), "--target", "sim", "--profile", "sensor_lag", "--progressive",
                  "--seconds", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["ended"] == "stopped" and out["stop_reason"] == "time limit 2 s" and out["steps"] == 200  # 2 s, then the 2 s stop
-    assert main(["deploy", str(exported[1]), "--robot", "lcm", "--profile", "nominal"]) == 2
+    assert main(["deploy", str(exported[1]), "--target", "lcm", "--profile", "nominal"]) == 2
 
 
 def test_evaluate_progressive_on_a_profile(exported):
@@ -318,7 +318,7 @@ def test_start_delay_option_sets_the_pd_balance_before_the_ramps(exported, capsy
     for bad in ("-1", "21", "nan"):
         assert main(["deploy", str(export), "--progressive", "--start-delay", bad]) == 2
         assert "--start-delay" in capsys.readouterr().err
-    assert main(["deploy", str(export), "--robot", "sim", "--progressive", "--start-delay", "0.2", "--seconds", "1",
+    assert main(["deploy", str(export), "--target", "sim", "--progressive", "--start-delay", "0.2", "--seconds", "1",
                  "--json"]) == 0
     capsys.readouterr()
     assert main(["evaluate", "--run", str(run), "--episodes", "1", "--back-off", "0.002"]) == 2
@@ -332,7 +332,7 @@ def test_deployment_table_pairs_each_episode_direct_and_progressive(exported, ca
     """``arrl deployment-table`` on a run and a theta' file: one row per source and profile, whose
     paired counts add up to the two fall counts, with a progress line per row; a missing source is one
     line, exit 2."""
-    from arrl.experiments.demo import DEFAULT_PARAMS as theta  # the shipped Sine theta'
+    from arrl.experiments.demo import DEFAULT_THETA_FILE as theta  # the shipped Sine theta'
 
     run, _ = exported
     assert main(["deployment-table", str(run), str(theta), "--profile", "low_friction", "--episodes", "2",

@@ -60,7 +60,7 @@ def test_docs_site_builds_strict_with_every_page_and_the_api_reference(mkdocs, t
     # the API reference is rendered from the docstrings: one heading per documented object
     modes = (tmp_path / "site" / "api" / "modes" / "index.html").read_text()
     assert "ModeMachine" in modes and modes.count('class="doc doc-heading"') > 20
-    for package in ("robot", "sim", "robots", "controllers", "modes", "envs", "learning", "deploy", "experiments"):
+    for package in ("model", "sim", "robots", "controllers", "modes", "envs", "learning", "deploy", "experiments"):
         assert f"api/{package}.md" in nav, package
     # every Markdown table of every page is an HTML table (a table indented as GitHub reads it but
     # Python-Markdown does not would come out as a code block)

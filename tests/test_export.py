@@ -13,7 +13,7 @@ import pytest
 from arrl.cli.main import main
 from arrl.deploy import ExportError, load_export
 
-ROSE = json.loads((Path(__file__).parents[1] / "assets" / "theta" / "rose.json").read_text())["theta"]
+ROSE = json.loads((Path(__file__).parents[1] / "robots" / "mini_cheetah" / "theta" / "rose.json").read_text())["theta"]
 
 
 @functools.lru_cache(maxsize=None)
@@ -164,7 +164,7 @@ def test_malformed_export_refused_with_one_line(exported, tmp_path, fault, capsy
         _rehash(folder)
     with pytest.raises(ExportError, match=message):
         load_export(folder)
-    assert main(["deploy", str(folder), "--robot", "sim"]) == 2  # refused before any robot is built
+    assert main(["deploy", str(folder), "--target", "sim"]) == 2  # refused before any robot is built
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and message.split()[0] in err
 

@@ -15,9 +15,9 @@ from arrl.controllers.gaits import (
     leg_joint_targets,
     triangle_corners,
 )
-from arrl.robot.attitude import matrix_from_rpy
-from arrl.robot.kinematics import leg_fk
-from arrl.robot.poses import biped_stance
+from arrl.model.attitude import matrix_from_rpy
+from arrl.model.kinematics import leg_fk
+from arrl.model.poses import biped_stance
 
 GEOMETRY = GaitGeometry.bipedal()
 SHAPE = GaitShape(amplitude=0.02, omega=10.0, dx=0.04)

@@ -13,8 +13,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from arrl.robot.params import LEG_NAMES, MINI_CHEETAH
-from arrl.robot.poses import biped_stance, quadruped_stance
+from arrl.model.params import LEG_NAMES
+from arrl.model.poses import biped_stance, quadruped_stance
+from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH
 
 # MiniCheetah.h
 ABAD_LINK, HIP_LINK, KNEE_LINK, KNEE_Y_OFFSET = 0.062, 0.209, 0.195, 0.004

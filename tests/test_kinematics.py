@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from arrl.robot.kinematics import (
+from arrl.model.kinematics import (
     StandingGeometry,
     leg_fk,
     planar_fk,
@@ -13,8 +13,9 @@ from arrl.robot.kinematics import (
     standing_hip,
     standing_pitch,
 )
-from arrl.robot.params import LEG_NAMES, MINI_CHEETAH
-from arrl.robot.poses import biped_stance
+from arrl.model.params import LEG_NAMES
+from arrl.model.poses import biped_stance
+from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH
 
 B, C = MINI_CHEETAH.thigh_length, MINI_CHEETAH.shank_length
 

@@ -13,8 +13,8 @@ from arrl.deploy import DeployController, SafetyConfig, load_export  # noqa: E40
 from arrl.deploy.lcm_bridge import COMMAND_CHANNEL, LcmBridgeConfig, LcmRobot  # noqa: E402
 from arrl.deploy.lcm_types import leg_control_command_lcmt, leg_control_data_lcmt, state_estimator_lcmt  # noqa: E402
 from arrl.deploy.loop import run_realtime  # noqa: E402
-from arrl.robot.attitude import quat_from_rpy  # noqa: E402
-from arrl.robot.params import MINI_CHEETAH  # noqa: E402
+from arrl.model.attitude import quat_from_rpy  # noqa: E402
+from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH  # noqa: E402
 
 from test_export import exported  # noqa: E402,F401
 
@@ -278,7 +278,7 @@ def test_never_outside_the_limits_over_60_s(exported):
 def test_deploy_cli_over_lcm_refuses_to_start_without_a_robot(exported, capsys):
     from arrl.cli.main import main
 
-    assert main(["deploy", str(exported[1]), "--robot", "lcm", "--lcm-url", "memq://", "--seconds", "1"]) == 2
+    assert main(["deploy", str(exported[1]), "--target", "lcm", "--lcm-url", "memq://", "--seconds", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "no plausible, fresh robot state" in err and "nothing was sent" in err
 
@@ -287,7 +287,7 @@ def test_readings_carry_the_state_estimators_full_state_for_convex_mpc():
     """Cheetah-Software's state estimate and the leg kinematics give the bridge's readings the
     estimate convex MPC runs on: position, velocity, attitude, rates, feet (no contacts)."""
     from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
-    from arrl.robot.interface import CommandLimits
+    from arrl.model.interface import CommandLimits
     from arrl.sim.simulator import Simulator
     from arrl.sim.stance import settle_in_stance
 

@@ -23,7 +23,7 @@ lcm = pytest.importorskip("lcm")
 from arrl.deploy import DeployController, SafetyConfig, load_export  # noqa: E402
 from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot  # noqa: E402
 from arrl.deploy.loop import run_realtime  # noqa: E402
-from arrl.robot.params import MINI_CHEETAH  # noqa: E402
+from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH  # noqa: E402
 
 from test_export import exported  # noqa: E402,F401
 

@@ -5,9 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from arrl.robot.kinematics import StandingGeometry, max_leg_length
-from arrl.robot.model import build_model, composite, model_summary
-from arrl.robot.params import JOINT_NAMES, MINI_CHEETAH, RigidPart
+from arrl.model.kinematics import StandingGeometry, max_leg_length
+from arrl.model.builder import build_model, composite, model_summary
+from arrl.model.params import JOINT_NAMES, RigidPart
+from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH
 
 
 def test_total_mass_matches_parameter_sum():

@@ -10,12 +10,12 @@ from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv, reward_terms, w
 from arrl.experiments.rollout import read_params_file
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
 from arrl.modes.transition import quad_to_biped
-from arrl.robot.interface import LegCommand, RobotReading
-from arrl.robots.sim_robot import SimRobot
+from arrl.model.interface import LegCommand, RobotReading
+from arrl.sim.sim_robot import SimRobot
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
 
-SINE = read_params_file("src/arrl/assets/theta/sine.json")[1]
+SINE = read_params_file("src/arrl/robots/mini_cheetah/theta/sine.json")[1]
 
 
 class AttitudeOnly:

@@ -13,9 +13,9 @@ from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfi
 from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig
 from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew
 from arrl.controllers.mpc.swing import raibert_footholds, swing_point
-from arrl.robot.kinematics import leg_fk
-from arrl.robot.params import LEG_NAMES
-from arrl.robot.poses import quadruped_stance
+from arrl.model.kinematics import leg_fk
+from arrl.model.params import LEG_NAMES
+from arrl.model.poses import quadruped_stance
 
 HORIZON = 10
 DT = 0.026

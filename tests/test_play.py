@@ -19,7 +19,7 @@ from arrl.sim.simulator import Simulator
 
 def _session(**config):
     env_config, theta, policy, _ = load_walker(None, None)  # the shipped Sine theta'
-    sim = Simulator(env_config.params, env_config.model_options)
+    sim = Simulator(env_config.robot_params, env_config.model_options)
     return PlaySession(sim, walk_controller(env_config, theta), policy, env_config, PlayConfig(**config))
 
 

@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from arrl.robot.model import build_model
-from arrl.robot.params import JOINT_NAMES, LEG_NAMES
-from arrl.robot.poses import quadruped_stance
-from arrl.robots.profiles import (
+from arrl.model.builder import build_model
+from arrl.model.params import JOINT_NAMES, LEG_NAMES
+from arrl.model.poses import quadruped_stance
+from arrl.sim.profiles import (
     AXES,
     DEFAULT_FILE,
     ModelPerturber,

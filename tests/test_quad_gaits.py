@@ -125,7 +125,7 @@ def test_every_gait_stops_and_stands_still_and_starts_again_in_its_own_gait(gait
 
 @pytest.mark.parametrize("profile", ["sensor_lag", "real_robot"])
 def test_a_stop_settles_under_a_noisy_gyro(profile):
-    from arrl.robots.sim_robot import SimRobot
+    from arrl.sim.sim_robot import SimRobot
 
     robot = SimRobot(profile=profile)
     robot.new_episode(np.random.default_rng(0))

@@ -14,7 +14,7 @@ import pytest
 from arrl.cli.main import main
 from arrl.deploy import load_export
 from arrl.deploy.robot_side import LEG_FIELDS, RobotSideParams
-from arrl.robot.params import LEG_NAMES
+from arrl.model.params import LEG_NAMES
 
 from test_export import exported  # noqa: F401
 

@@ -13,7 +13,7 @@ from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
 from arrl.experiments.rollout import RolloutConfig, read_params_file, run_rollout, write_params_file
 from arrl.learning.trainer import spread_settles
 
-THETA_DIR = Path(__file__).resolve().parents[1] / "assets" / "theta"
+THETA_DIR = Path(__file__).resolve().parents[1] / "robots" / "mini_cheetah" / "theta"
 SINE = dict(zip(THETA_NAMES, (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)))
 
 

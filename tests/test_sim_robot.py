@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from arrl.envs.bipedal import BipedalWalkEnv
-from arrl.robot.params import JOINT_NAMES
-from arrl.robot.poses import biped_stance
-from arrl.robots.profiles import ProfileDraw
-from arrl.robots.sim_robot import SimRobot
+from arrl.model.params import JOINT_NAMES
+from arrl.model.poses import biped_stance
+from arrl.sim.profiles import ProfileDraw
+from arrl.sim.sim_robot import SimRobot
 
 KP = 80.0
 

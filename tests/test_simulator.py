@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from arrl.robot.attitude import matrix_from_rpy, quat_from_rpy, rpy_from_matrix, rpy_rates, rpy_scalar
-from arrl.robot.params import MINI_CHEETAH
-from arrl.robot.poses import biped_stance, quadruped_stance
+from arrl.model.attitude import matrix_from_rpy, quat_from_rpy, rpy_from_matrix, rpy_rates, rpy_scalar
+from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH
+from arrl.model.poses import biped_stance, quadruped_stance
 from arrl.sim.simulator import Simulator
 
 
@@ -130,7 +130,7 @@ def test_held_targets_read_back_the_command(sim):
 
 
 def test_bad_options_are_refused():
-    from arrl.robot.model import ModelOptions
+    from arrl.model.builder import ModelOptions
 
     with pytest.raises(ValueError):
         Simulator(options=ModelOptions(timestep=0.01))

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from arrl.experiments.stand import StandConfig, run_stand
-from arrl.robot.poses import biped_stance, quadruped_stance
+from arrl.model.poses import biped_stance, quadruped_stance
 
 
 @pytest.mark.parametrize("seed", range(10))

@@ -11,8 +11,8 @@ from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv
 from arrl.experiments.transition import TransitionRunConfig, run_transition
 from arrl.modes import SupportPolygon, TransitionConfig, biped_to_quad, polygon_margin, quad_to_biped
 from arrl.modes.transition import settle_in_stance, stand_up
-from arrl.robot.kinematics import StandingGeometry
-from arrl.robot.poses import biped_stance
+from arrl.model.kinematics import StandingGeometry
+from arrl.model.poses import biped_stance
 from arrl.sim.simulator import Simulator
 
 FORWARD_PHASES = ["fold", "kneel", "hands_back", "stand_up", "settle"]

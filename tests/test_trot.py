@@ -12,7 +12,7 @@ import pytest
 from arrl.cli.main import main
 from arrl.controllers.mpc import ConvexMPCLocomotion
 from arrl.experiments.trot import TrotConfig, run_trot
-from arrl.robot.poses import quadruped_stance
+from arrl.model.poses import quadruped_stance
 from arrl.sim.simulator import Simulator
 
 SEEDS = range(10)

@@ -1,7 +1,7 @@
 /*! @file ArrlBridge_Controller.hpp
  *  @brief A Cheetah-Software user controller that carries out the arrl LCM bridge's commands.
  *
- * The off-robot side (`arrl deploy EXPORT --robot lcm`) publishes leg_control_command_lcmt on
+ * The off-robot side (`arrl deploy EXPORT --target lcm`) publishes leg_control_command_lcmt on
  * the channel `arrl_leg_command` (ARRL_COMMAND_CHANNEL overrides it) at 50 Hz. This controller
  * drains that channel every 500 Hz tick and writes the last accepted command's joint targets,
  * gains and feed-forward torques to the leg controller; BridgeSafety decides when it may.

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from arrl import limits
-from arrl.cli.common import CliError, bounded, emit, with_limit, writable_path
+from arrl.cli.common import CliError, bounded, emit, robot_or_default, with_limit, writable_path
 
 from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, THETA_RANGES
 from arrl.controllers.gaits import GAITS
@@ -75,20 +75,26 @@ def cmd_gaits(args) -> int:
     out = writable_path(args.out, (".png",))
     from arrl.experiments.gait_figure import plot_gaits
 
-    drawn = plot_gaits(out)
+    from arrl.robots import robot_params
+
+    drawn = plot_gaits(out, robot_params(robot_or_default(args)))
     emit({"out": str(out), "gaits": drawn}, args.json, title="gait foot paths")
     return 0
 
 
 def cmd_rollout(args) -> int:
     video = str(writable_path(args.video, (".mp4",))) if args.video else None
-    from arrl.experiments.rollout import RolloutConfig, read_params, run_rollout
+    from arrl.experiments.rollout import RolloutConfig, params_robot, read_params, run_rollout
 
     theta = None
     gait = args.gait
-    env_kwargs = {"profile": args.profile}
+    env_kwargs = {"profile": args.profile, "robot": robot_or_default(args)}
     if args.params:
+        from arrl.robots import check_robot
+
         file_gait, theta, env_kwargs["gait_ranges"] = read_params(args.params)
+        env_kwargs["robot"] = params_robot(args.params)
+        check_robot(args.robot, env_kwargs["robot"], f"params file {args.params!r}")
         file_gait = file_gait or "none"
         if gait is not None and gait != file_gait:
             raise CliError(f"--gait {gait} disagrees with the params file's gait {file_gait}")
@@ -109,10 +115,14 @@ def cmd_gait_search(args) -> int:
     from arrl.experiments.rollout import read_params_file, write_params_file
 
     theta0 = None
+    robot = robot_or_default(args)
     if args.start:  # any gait's theta' that lies in this gait's ranges may start the search
         from arrl.controllers.base_controller import as_theta
+        from arrl.experiments.rollout import params_robot
+        from arrl.robots import check_robot
 
         try:
+            check_robot(robot, params_robot(args.start), f"--from {args.start}")
             theta0 = tuple(as_theta(read_params_file(args.start)[1], args.gait, args.gait_ranges))
         except ValueError as error:
             raise CliError(f"--from {args.start}: {error}") from None
@@ -120,14 +130,15 @@ def cmd_gait_search(args) -> int:
                               fitness=args.fitness, fall_penalty=args.fall_penalty,
                               episodes_per_candidate=args.episodes_per_candidate, theta0=theta0,
                               finalists=args.finalists, verify_episodes=args.verify_episodes, sigma=args.sigma,
-                              env_kwargs={"gait_ranges": args.gait_ranges})
+                              env_kwargs={"gait_ranges": args.gait_ranges, "robot": robot})
     result = run_gait_search(config, run_dir=args.run_dir, show_progress=True)  # on stderr: --json's stdout stays clean
     command = (f"arrl gait-search --gait {config.gait} --budget {config.budget} --seed {config.seed} "
                f"--optimiser {config.optimiser} --fitness {config.fitness} --fall-penalty {config.fall_penalty:g} "
                f"--episodes-per-candidate {config.episodes_per_candidate} --finalists {config.finalists} --verify-episodes {config.verify_episodes} "
                f"--sigma {config.sigma:g} --gait-ranges {args.gait_ranges}"
+               + (f" --robot {robot}" if args.robot else "")
                + (f" --from {args.start}" if args.start else "") + f" --out {args.out}")
-    write_params_file(out, result["gait"], result["theta"], gait_ranges=args.gait_ranges, search={
+    write_params_file(out, result["gait"], result["theta"], gait_ranges=args.gait_ranges, robot=robot, search={
         "command": command, "optimiser": config.optimiser, "budget": config.budget, "seed": config.seed,
         "fitness": config.fitness, "fall_penalty": config.fall_penalty, "fitness_of_chosen": result["fitness"],
         "best_fitness": result["best_fitness"], "finalist_rank": result["finalist_rank"],

@@ -74,6 +74,35 @@ def writable_folder(value: str, option: str = "--out", room_bytes: int = 0) -> P
     return path
 
 
+ROBOT_HELP = ("the robot: a folder's name under arrl/robots/ (mini_cheetah, the default; go1) or a robot folder's "
+              "path (docs/robots.md); for a run, export or theta' file it must be the one it was made on")
+
+
+def robot_option(value: str) -> str:
+    """An argparse type for ``--robot``: a robot's name or a robot folder's path, checked at once."""
+    import argparse
+
+    from arrl.robots import robot_params
+
+    try:
+        robot_params(value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return value
+
+
+def add_robot_option(parser) -> None:
+    """``--robot NAME`` on a subcommand; None when not given (the default robot, or the one a run,
+    an export or a theta' file was made on)."""
+    parser.add_argument("--robot", type=robot_option, default=None, metavar="NAME", help=ROBOT_HELP)
+
+
+def robot_or_default(args) -> str:
+    from arrl.robots import DEFAULT_ROBOT
+
+    return args.robot or DEFAULT_ROBOT
+
+
 def bounded(limit: Limit):
     """An argparse type for a number in ``limit`` (argparse names the option in its error)."""
     def parse(value: str):

@@ -9,7 +9,7 @@ from arrl.cli.common import bounded, emit, with_limit, writable_path
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "demo", help="trot, stand up, walk on two legs, go back down, trot on",
-        description="Without --policy/--params: the shipped default theta' (assets/theta/sine.json).",
+        description="Without --policy/--params: the shipped default theta' (robots/mini_cheetah/theta/sine.json).",
     )
     source = p.add_mutually_exclusive_group()
     source.add_argument("--policy", metavar="RUN_DIR", help="a training run folder: its best policy and theta'")
@@ -30,7 +30,7 @@ def cmd_demo(args) -> int:
 
     import sys
 
-    result = run_demo(DemoConfig(seed=args.seed, walk_seconds=args.walk_seconds), policy_run=args.policy,
+    result = run_demo(DemoConfig(seed=args.seed, robot=args.robot, walk_seconds=args.walk_seconds), policy_run=args.policy,
                       params_file=args.params, video=video, figure=figure,
                       log=lambda line: print(f"demo: {line}", file=sys.stderr, flush=True))
     emit(result, args.json, title="multi-modal demo")

@@ -9,6 +9,7 @@ from pathlib import Path
 from arrl import limits
 from arrl.cli.common import (CliError, add_bounded, add_progressive_options, emit, progressive_config,
                              writable_folder, writable_path)
+from arrl.robots import check_robot, robot_params
 
 EXPORT_ROOM_BYTES = 10_000_000  # an export is a (128, 128) MLP and two JSON files: well under 1 MB
 
@@ -26,13 +27,13 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "deploy", help="run an export on the simulator or on a robot over LCM (50 Hz, with safety stops)",
-        description="The exported policy with its base controller at 50 Hz: --robot sim plays one episode on the "
-                    "MuJoCo simulator under --profile; --robot lcm drives a robot (or Cheetah-Software's simulator) "
+        description="The exported policy with its base controller at 50 Hz: --target sim plays one episode on the "
+                    "MuJoCo simulator under --profile; --target lcm drives a robot (or Cheetah-Software's simulator) "
                     "running the robot-side ArrlBridge_Controller: commands out on arrl_leg_command, the robot's "
                     "leg_control_data and state_estimator in, in MIT Cheetah-Software's messages. Ctrl-C: damping at "
                     "once. See docs/deployment.md for the safety stops and the robot side.")
     p.add_argument("export", metavar="EXPORT_DIR", help="folder written by arrl export")
-    p.add_argument("--robot", choices=("sim", "lcm"), default="sim")
+    p.add_argument("--target", choices=("sim", "lcm"), default="sim", help="where it runs: the simulator or a robot over LCM")
     p.add_argument("--lcm-url", help="LCM provider URL (default LCM's multicast udpm://239.255.76.67:7667?ttl=255)")
     p.add_argument("--command-channel", help="lcm: channel the commands go out on (default arrl_leg_command, what the "
                                              "robot-side ArrlBridge_Controller listens to)")
@@ -52,7 +53,7 @@ def register(subparsers) -> None:
         "robot-params", help="an export's limits and stance for the robot-side ArrlBridge_Controller (Cheetah-Software "
                              "user-parameter YAML)",
         description="Writes the user-parameter file of ArrlBridge_Controller, the Cheetah-Software user controller "
-                    "that carries out arrl deploy --robot lcm's commands on the robot: the export's joint and torque "
+                    "that carries out arrl deploy --target lcm's commands on the robot: the export's joint and torque "
                     "limits, gain bounds, the command timeout, the pitch limit and the stance it hands over in. "
                     "See docs/deployment.md.")
     p.add_argument("export", metavar="EXPORT_DIR", help="folder written by arrl export")
@@ -66,7 +67,7 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "deployment-table", help="progressive against direct deployment on the evaluation profiles (docs/deployment.md)",
-        description="For each run folder or theta' file (assets/theta/*.json: pure black-box, zero residual) and "
+        description="For each run folder or theta' file (robots/mini_cheetah/theta/*.json: pure black-box, zero residual) and "
                     "each profile: return, distance and falls deployed directly and progressively (paper eqs. 8-9), "
                     "on the same seeds.")
     p.add_argument("sources", nargs="+", metavar="RUN_OR_THETA", help="run folders and theta' JSON files")
@@ -82,6 +83,9 @@ def register(subparsers) -> None:
 def cmd_export(args) -> int:
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
+    from arrl.experiments.policy import load_run_config
+
+    check_robot(args.robot, load_run_config(args.run).robot, f"run {args.run!r}")
     writable_folder(args.out, "--out", room_bytes=EXPORT_ROOM_BYTES)
     from arrl.experiments.export import export_run
 
@@ -95,18 +99,19 @@ def cmd_export(args) -> int:
 def cmd_deploy(args) -> int:
     from arrl.deploy import DeployController, SafetyConfig, load_export
 
-    if args.robot == "lcm" and args.profile:
-        raise CliError("--profile is for --robot sim (a real robot has no profile)")
+    if args.target == "lcm" and args.profile:
+        raise CliError("--profile is for --target sim (a real robot has no profile)")
     lcm_options = {"--lcm-url": args.lcm_url, "--command-channel": args.command_channel,
                    "--data-channel": args.data_channel, "--state-channel": args.state_channel}
-    if args.robot == "sim" and any(value is not None for value in lcm_options.values()):
-        raise CliError(f"{next(k for k, v in lcm_options.items() if v is not None)} is for --robot lcm")
+    if args.target == "sim" and any(value is not None for value in lcm_options.values()):
+        raise CliError(f"{next(k for k, v in lcm_options.items() if v is not None)} is for --target lcm")
     export = load_export(args.export)  # refuses a malformed export before any robot is touched
     spec = export.spec
-    seconds = args.seconds if args.seconds is not None else (None if args.robot == "sim" else 60.0)
+    check_robot(args.robot, spec.robot, f"export {args.export!r}")
+    seconds = args.seconds if args.seconds is not None else (None if args.target == "sim" else 60.0)
     safety = SafetyConfig(time_limit_s=seconds)
     controller = DeployController(spec, export.policy, progressive_config(args), safety)
-    if args.robot == "sim":
+    if args.target == "sim":
         from arrl.deploy.loop import run_episode
         from arrl.deploy.sim import SimulatedRobot
 
@@ -129,7 +134,7 @@ def cmd_deploy(args) -> int:
               "state_channel": args.state_channel}
     config = LcmBridgeConfig(control_period=spec.policy_dt, **{k: v for k, v in chosen.items() if v is not None})
     try:
-        robot = LcmRobot(controller.limits, config)
+        robot = LcmRobot(controller.limits, config, params=robot_params(spec.robot))
     except ValueError as error:
         raise CliError(str(error)) from None
     result = run_realtime(controller, robot)
@@ -147,6 +152,7 @@ def cmd_robot_params(args) -> int:
 
     out = writable_path(args.out, (".yaml", ".yml"))
     export = load_export(args.export)
+    check_robot(args.robot, export.spec.robot, f"export {args.export!r}")
     params = RobotSideParams.from_export(export.spec, args.stance, stand_seconds=args.stand_seconds)
     out.write_text(params.to_yaml(str(args.export)), encoding="utf-8")
     print(f"arrl robot-params: {out} (hand-over in the {args.stance} stance)")
@@ -157,6 +163,13 @@ def cmd_deployment_table(args) -> int:
     for source in args.sources:
         if not Path(source).exists():
             raise CliError(f"{source!r} does not exist (give run folders or theta' JSON files)")
+    if args.robot is not None:
+        from arrl.experiments.policy import load_run_config
+        from arrl.experiments.rollout import params_robot
+
+        for source in args.sources:
+            made_on = load_run_config(source).robot if Path(source).is_dir() else params_robot(source)
+            check_robot(args.robot, made_on, repr(source))
     from arrl.experiments.deployment import deployment_table, table_markdown
 
     start = time.perf_counter()

@@ -7,7 +7,7 @@ import signal
 import sys
 
 from arrl.cli import biped, demo, deploy, play, quadruped, robot, sweep, train, transition
-from arrl.cli.common import USAGE_ERROR, CliError, Parser, one_line
+from arrl.cli.common import USAGE_ERROR, CliError, Parser, add_robot_option, one_line
 from arrl.learning.rundir import RunError
 from arrl.sim.render import RenderError
 from arrl.sim.simulator import SimulationUnstable
@@ -20,6 +20,8 @@ def build_parser() -> Parser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for module in COMMAND_MODULES:
         module.register(subparsers)
+    for sub in subparsers.choices.values():  # every command drives (or checks) one robot
+        add_robot_option(sub)
     return parser
 
 

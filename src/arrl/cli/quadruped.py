@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from arrl import limits
-from arrl.cli.common import bounded, emit, with_limit, writable_path
+from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
 from arrl.controllers.mpc.gait import GAITS
 
 
@@ -66,7 +66,8 @@ def cmd_envelope(args) -> int:
     from arrl.experiments.trot import speed_envelope
 
     result = speed_envelope(args.gait, args.speeds, args.seconds, args.seed,
-                            log=lambda line: print(f"envelope: {line}", file=sys.stderr, flush=True))
+                            log=lambda line: print(f"envelope: {line}", file=sys.stderr, flush=True),
+                            robot=robot_or_default(args))
     emit(result, args.json, title=f"{args.gait}: speed envelope")
     return 0
 
@@ -90,7 +91,7 @@ def cmd_trot(args) -> int:
     from arrl.experiments.trot import TrotConfig, run_trot
 
     transient = min(2.0, args.seconds / 2)
-    config = TrotConfig(gait=args.gait, gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy,
+    config = TrotConfig(gait=args.gait, robot=robot_or_default(args), gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy,
                         yaw_rate=args.yaw_rate, seconds=args.seconds, seed=args.seed, push=args.push, video=video, transient=transient,
                         recovery_window=min(2.0, args.seconds / 2))
     result = run_trot(config)

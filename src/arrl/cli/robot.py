@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from arrl import limits
-from arrl.cli.common import bounded, emit, with_limit, writable_path
+from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
 
 POSES = ("quadruped", "biped")
 
@@ -32,20 +32,24 @@ def register(subparsers) -> None:
 
 
 def cmd_model(args) -> int:
-    from arrl.robot.model import model_summary
+    from arrl.model.builder import model_summary
+    from arrl.robots import robot_params
 
-    emit(model_summary(), args.json, title="Mini Cheetah with supporting sticks")
+    params = robot_params(robot_or_default(args))
+    emit(model_summary(params), args.json, title=f"{params.name} with supporting sticks")
     return 0
 
 
 def cmd_render(args) -> int:
     out = writable_path(args.out, (".png",))
-    from arrl.robot.poses import stance
+    from arrl.model.poses import stance
     from arrl.sim.render import Renderer, save_png
     from arrl.sim.simulator import Simulator
 
-    sim = Simulator()
-    pose = stance(args.pose)
+    from arrl.robots import robot_params
+
+    sim = Simulator(robot_params(robot_or_default(args)))
+    pose = stance(args.pose, sim.params)
     sim.reset(pose.q, pose.base_pos, pose.base_quat)
     with Renderer(sim.model, args.width, args.height) as renderer:
         save_png(renderer.frame(sim.data), out)
@@ -56,6 +60,7 @@ def cmd_render(args) -> int:
 def cmd_stand(args) -> int:
     from arrl.experiments.stand import StandConfig, run_stand
 
-    config = StandConfig(mode=args.mode, seconds=args.seconds, seed=args.seed, perturbation=args.perturbation)
+    config = StandConfig(mode=args.mode, robot=robot_or_default(args), seconds=args.seconds, seed=args.seed,
+                         perturbation=args.perturbation)
     emit(run_stand(config), args.json, title=f"{args.mode} stance")
     return 0

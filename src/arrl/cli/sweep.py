@@ -64,7 +64,7 @@ def register(subparsers) -> None:
                     "with progressive deployment; mean over trials per method and gait, beside the paper's "
                     "real-robot numbers.")
     p.add_argument("sweep", metavar="SWEEP_DIR")
-    p.add_argument("--profile", required=True, help="held-out reality-gap profile (arrl/robots/profiles.toml)")
+    p.add_argument("--profile", required=True, help="held-out reality-gap profile (arrl/sim/profiles.toml)")
     p.add_argument("--out", required=True, help="tables folder")
     add_bounded(p, "--episodes", limits.EPISODES, "episodes per trial and deployment", default=5)
     add_bounded(p, "--seed", limits.SEED, "seed of the first episode", default=limits.FRESH_EPISODE_SEED)
@@ -76,10 +76,21 @@ def register(subparsers) -> None:
 def _command(args) -> list[str]:
     """The sweep's command line as given (recorded in the manifest)."""
     command = ["arrl", "sweep", args.grid, "--out", args.out, "--backend", args.backend]
-    for flag in ("preset", "steps", "seeds", "workers", "address", "cpus_per_trial"):
+    for flag in ("robot", "preset", "steps", "seeds", "workers", "address", "cpus_per_trial"):
         if getattr(args, flag) is not None:
             command += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
     return command
+
+
+def _check_sweep_robot(robot: str | None, sweep) -> None:
+    """``--robot``, if given, must be the robot of every trial of the sweep."""
+    if robot is None:
+        return
+    from arrl.experiments.policy import load_run_config
+    from arrl.robots import check_robot
+
+    for config in sorted(sweep.glob("trials/*/config.json")):
+        check_robot(robot, load_run_config(config.parent).robot, f"trial {config.parent.name}")
 
 
 def cmd_sweep(args) -> int:
@@ -90,7 +101,7 @@ def cmd_sweep(args) -> int:
         raise CliError("--address is for --backend ray")
     out = _folder(args.out, "--out")
     spec = load_spec(args.grid, preset=args.preset, steps=args.steps, seeds=args.seeds,
-                     cpus_per_trial=args.cpus_per_trial)
+                     cpus_per_trial=args.cpus_per_trial, robot=args.robot)
     if args.dry_run:
         trials = spec.trials()
         for trial in trials:
@@ -113,6 +124,7 @@ def cmd_report(args) -> int:
     from arrl.experiments.sweep.report import write_report
 
     sweep = _folder(args.sweep, "SWEEP_DIR", must_exist=True)
+    _check_sweep_robot(args.robot, sweep)
     emit(write_report(sweep, _folder(args.out, "--out")), args.json, title=f"report {args.sweep}")
     return 0
 
@@ -121,6 +133,7 @@ def cmd_sim2real(args) -> int:
     from arrl.experiments.sweep.sim2real import sim2real
 
     sweep = _folder(args.sweep, "SWEEP_DIR", must_exist=True)
+    _check_sweep_robot(args.robot, sweep)
     written = sim2real(sweep, args.profile, _folder(args.out, "--out"), episodes=args.episodes, seed=args.seed,
                        workers=args.workers)
     emit(written, args.json, title=f"sim2real {args.sweep} on {args.profile}")

@@ -12,6 +12,7 @@ from arrl.experiments.evaluate import DEFAULT_SEED
 from arrl.learning.agents import AGENTS
 from arrl.learning.config import DEFAULT_PRESET, PRESETS, applicable, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
+from arrl.robots import DEFAULT_ROBOT
 from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
                              writable_folder)
 
@@ -44,7 +45,7 @@ def register(subparsers) -> None:
     p.add_argument("--env-workers", type=bounded(limits.ENV_WORKERS),
                    help=with_limit("subprocesses the training envs are spread over, each stepping its share in turn "
                                    "(0: all in the trainer's process; default: one per env)", limits.ENV_WORKERS))
-    p.add_argument("--out", help="run folder (default runs/<preset>-<agent>-<optimiser>-<gait>-s<seed>)")
+    p.add_argument("--out", help="run folder (default runs/<preset>-[<robot>-]<agent>-<optimiser>-<gait>-s<seed>)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run folder's newest complete checkpoint; other options must agree with the "
                         "run's config (only --steps may grow, recorded in its history)")
@@ -59,7 +60,7 @@ def register(subparsers) -> None:
                     "from; the initial theta'. Same episodes (and, on a randomised profile, the same robots) for all.")
     p.add_argument("--run", required=True, help="run folder")
     p.add_argument("--profile", help="reality-gap profile (default: the run's evaluation profile); "
-                                     "nominal, randomised:R, or a fixed one of arrl/robots/profiles.toml")
+                                     "nominal, randomised:R, or a fixed one of arrl/sim/profiles.toml")
     p.add_argument("--episodes", type=bounded(limits.EPISODES), default=5, help=with_limit("episodes", limits.EPISODES))
     p.add_argument("--seed", type=bounded(limits.SEED), default=DEFAULT_SEED,
                    help=with_limit("seed of the first fresh episode", limits.SEED))
@@ -71,7 +72,7 @@ def register(subparsers) -> None:
 
 
 # options of ``arrl train`` that set a TrainConfig field of the same name (and --steps, which a resume may grow)
-_FIELD_OPTIONS = ("agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs",
+_FIELD_OPTIONS = ("robot", "agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs",
                   "env_workers")
 
 
@@ -122,7 +123,8 @@ def cmd_train(args) -> int:
         options = {name: getattr(args, name) for name in (*_FIELD_OPTIONS, "steps")}
         config = resolve_config(args.preset or DEFAULT_PRESET, args.config, **options)
     preset = args.preset or DEFAULT_PRESET
-    out = args.out or f"runs/{preset}-{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
+    robot = "" if config.robot == DEFAULT_ROBOT else f"{Path(config.robot).name}-"
+    out = args.out or f"runs/{preset}-{robot}{config.agent}-{config.optimiser}-{config.gait}-s{config.seed}"
     if not args.resume and Path(out, "config.json").exists():
         raise CliError(f"{out} already holds a run; use --resume or another --out")
     writable_folder(out, "--out", room_bytes=TRAIN_ROOM_BYTES)  # before the warm start, not at its checkpoint
@@ -139,6 +141,10 @@ def cmd_evaluate(args) -> int:
 
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
+    from arrl.experiments.policy import load_run_config
+    from arrl.robots import check_robot
+
+    check_robot(args.robot, load_run_config(args.run).robot, f"run {args.run!r}")
     report = evaluate_run(args.run, args.profile, args.episodes, args.seed, progressive=progressive_config(args))
     if args.json:
         emit(report, True)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from arrl import limits
-from arrl.cli.common import bounded, emit, with_limit, writable_path
+from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
 
 
 def register(subparsers) -> None:
@@ -28,7 +28,7 @@ def cmd_transition(args) -> int:
     video = str(writable_path(args.video, (".mp4",))) if args.video else None
     from arrl.experiments.transition import TransitionRunConfig, run_transition
 
-    config = TransitionRunConfig(to=args.to, seed=args.seed, perturbation=args.perturbation, hold_s=args.hold,
+    config = TransitionRunConfig(to=args.to, robot=robot_or_default(args), seed=args.seed, perturbation=args.perturbation, hold_s=args.hold,
                                  video=video)
     result = run_transition(config)
     if not args.json:

@@ -26,9 +26,9 @@ from typing import Mapping
 import numpy as np
 
 from arrl.controllers.gaits import GAITS, GaitGenerator, GaitGeometry, GaitShape, check_gait
-from arrl.robot.attitude import rpy_rates_scalar
-from arrl.robot.params import JOINT_NAMES, MINI_CHEETAH, RobotParams
-from arrl.robot.poses import BIPED_FRONT_LEG, BIPED_KNEE, DEFAULT_K
+from arrl.model.attitude import rpy_rates_scalar
+from arrl.model.params import JOINT_NAMES, RobotParams
+from arrl.robots import DEFAULT_PARAMS
 
 __all__ = [
     "GAITS", "THETA_NAMES", "THETA_RANGES", "STATE_JOINTS", "BaseController", "BaseControllerConfig",
@@ -171,10 +171,10 @@ def gait_shape(gait: str | None, theta, ranges: str = DEFAULT_THETA_RANGES) -> G
 class BaseControllerConfig:
     """How pi_theta' is built around the bipedal stance; theta' itself is set separately."""
 
-    k: float = DEFAULT_K  # CoM fraction along the torso of the stance (standing equation, eq. 1)
-    knee: float = BIPED_KNEE  # rad, hind knee of the stance
-    front_abad: float = BIPED_FRONT_LEG[0]  # rad, front abduction the arms rest at
-    front_hip: float = BIPED_FRONT_LEG[1]  # rad, front hip the arms rest at (hanging along the torso)
+    k: float = DEFAULT_PARAMS.stance.k  # CoM fraction along the torso of the stance (standing equation, eq. 1)
+    knee: float = DEFAULT_PARAMS.stance.biped_knee  # rad, hind knee of the stance
+    front_abad: float = DEFAULT_PARAMS.stance.biped_front_leg[0]  # rad, front abduction the arms rest at
+    front_hip: float = DEFAULT_PARAMS.stance.biped_front_leg[1]  # rad, front hip the arms rest at (hanging along the torso)
     front_reference: str = "accumulated"  # "accumulated": leaky bounded offset from the rest; "measured": the original
     front_leak: float = 0.95  # per policy step, the offset's decay toward the rest (1: the original's plain sum)
     front_offset_limit: float = 1.0  # rad, bound of the accumulated front offset
@@ -218,7 +218,7 @@ class BaseController:
     """
 
     def __init__(self, gait: str | None = None, theta=None, config: BaseControllerConfig = BaseControllerConfig(),
-                 params: RobotParams = MINI_CHEETAH, dt: float = 0.002, ranges: str = DEFAULT_THETA_RANGES):
+                 params: RobotParams = DEFAULT_PARAMS, dt: float = 0.002, ranges: str = DEFAULT_THETA_RANGES):
         config.check_within(params)
         theta_ranges(ranges)
         self.ranges = ranges

@@ -2,7 +2,7 @@
 
 A gait is a foot path of each hind leg in the **gait frame**: the leg's sagittal plane with its
 origin at the hip joint, x forward and y up *along the floor* when the torso has the stance
-pitch. The leg plane of :mod:`arrl.robot.kinematics` turns with the torso, and at the bipedal
+pitch. The leg plane of :mod:`arrl.model.kinematics` turns with the torso, and at the bipedal
 stance its x axis points almost straight up (pitch 1.27 rad), so a path drawn there would
 lift the foot backward; :class:`GaitGeometry` rotates the path into the leg plane by a fixed
 ``frame_pitch`` (the stance pitch; 0 draws it in the leg plane itself) before the planar IK on
@@ -21,9 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arrl.robot.kinematics import planar_fk, planar_ik
-from arrl.robot.params import MINI_CHEETAH, RobotParams
-from arrl.robot.poses import BIPED_KNEE, DEFAULT_K, biped_hind_leg
+from arrl.model.kinematics import planar_fk, planar_ik
+from arrl.model.params import RobotParams
+from arrl.model.poses import biped_hind_leg
+from arrl.robots import DEFAULT_PARAMS
 
 GAITS = ("line", "sine", "rose", "triangle")
 # Columns of GaitGenerator.targets: the hind joints in JOINT_NAMES order
@@ -63,9 +64,10 @@ class GaitGeometry:
     c: float  # shank length (knee to foot centre), m
 
     @classmethod
-    def bipedal(cls, k: float = DEFAULT_K, knee: float = BIPED_KNEE, frame_pitch: float | None = None,
-                params: RobotParams = MINI_CHEETAH) -> "GaitGeometry":
-        """The bipedal stance of the standing equation; the gait frame level with the floor."""
+    def bipedal(cls, k: float | None = None, knee: float | None = None, frame_pitch: float | None = None,
+                params: RobotParams = DEFAULT_PARAMS) -> "GaitGeometry":
+        """The bipedal stance of the standing equation (``k``, ``knee`` None: the robot's); the gait
+        frame level with the floor."""
         hip, knee, pitch = biped_hind_leg(k, knee, params)
         return cls(hip, knee, pitch if frame_pitch is None else frame_pitch, params.thigh_length, params.shank_length)
 

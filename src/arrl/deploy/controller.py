@@ -2,8 +2,8 @@
 
 :class:`DeployController` rebuilds, from a :class:`~arrl.deploy.spec.DeploySpec`, the controller
 the policy was trained with (the base controller of paper section III-B, the residual in its
-additive or integrated form, section III-C) and turns one :class:`~arrl.robot.interface.RobotReading`
-per control step into one :class:`~arrl.robot.interface.LegCommand`:
+additive or integrated form, section III-C) and turns one :class:`~arrl.model.interface.RobotReading`
+per control step into one :class:`~arrl.model.interface.LegCommand`:
 
     observation -> policy -> a (clipped to [-1, 1]) -> residual weight x a -> base controller
     (gait with A x amplitude weight, PD gains x pd weight) -> joint targets -> limits -> command
@@ -30,8 +30,8 @@ from arrl.controllers.base_controller import BaseControllerConfig
 from arrl.deploy.spec import DeploySpec
 from arrl.modes.progressive import ProgressiveConfig
 from arrl.modes.walk import ResidualConfig, WalkController
-from arrl.robot.interface import CommandLimits, LegCommand, RobotReading
-from arrl.robot.params import MINI_CHEETAH
+from arrl.model.interface import CommandLimits, LegCommand, RobotReading
+from arrl.robots import robot_params
 
 Policy = Callable[[np.ndarray], np.ndarray]
 MAX_RATE = 100.0  # rad/s, the observation's bound on the angular rate: past it a reading is implausible
@@ -86,15 +86,16 @@ class DeployController:
 
     def __init__(self, spec: DeploySpec, policy: Policy, progressive: ProgressiveConfig | None = None,
                  safety: SafetyConfig = SafetyConfig()):
-        spec.check(MINI_CHEETAH)  # a spec built in code is held to what a deploy.json is
+        spec.check()  # a spec built in code is held to what a deploy.json is
+        params = robot_params(spec.robot)
         self.spec = spec
         self.policy = policy
         self.safety = safety
-        self.limits = CommandLimits.from_spec(spec, MINI_CHEETAH, safety.damping_kd)  # never wider than the robot's
+        self.limits = CommandLimits.from_spec(spec, params, safety.damping_kd)  # never wider than the robot's
         self.n_ticks = spec.ticks_per_step
         self.walker = WalkController(
             spec.gait, spec.theta, ResidualConfig.of(spec, spec.residual_scale),
-            BaseControllerConfig(**_controller_config(spec.controller)), MINI_CHEETAH, spec.physics_dt,
+            BaseControllerConfig(**_controller_config(spec.controller)), params, spec.physics_dt,
             spec.ticks_per_step, spec.kp, spec.kd, spec.observation_low, spec.observation_high,
             spec.observe_gait_state, progressive, safety.stop_seconds, base_controller=spec.base_controller,
             theta_ranges=spec.gait_ranges)

@@ -1,7 +1,7 @@
 """The robot over LCM, in MIT Cheetah-Software's message layout (the ``lcm`` optional extra).
 
 Who publishes what (every channel name is a field of :class:`LcmBridgeConfig`, and an option of
-``arrl deploy --robot lcm``):
+``arrl deploy --target lcm``):
 
 - this bridge publishes ``leg_control_command_lcmt`` on ``arrl_leg_command``
   (:data:`COMMAND_CHANNEL`), 50 Hz. On the robot, the Cheetah-Software user controller
@@ -14,9 +14,9 @@ Who publishes what (every channel name is a field of :class:`LcmBridgeConfig`, a
   robot-side controller's output), which the bridge leaves alone.
 
 Joint arrays are leg-major (FR, FL, RR, RL) x (abad, hip, knee), Cheetah-Software's order and
-ours; angles pass through the robot's :class:`~arrl.robot.params.HardwareMap` (the identity for
+ours; angles pass through the robot's :class:`~arrl.model.params.HardwareMap` (the identity for
 the Mini Cheetah). The attitude is taken from the estimator's quaternion (w, x, y, z) and turned
-into the project's Y-Z-X roll/pitch/yaw (:mod:`arrl.robot.attitude`): the estimator's own Z-Y-X
+into the project's Y-Z-X roll/pitch/yaw (:mod:`arrl.model.attitude`): the estimator's own Z-Y-X
 ``rpy`` is singular near the bipedal torso's 1.27 rad pitch. Encoder calibration offsets
 (``encoder_offset``) are subtracted from the measured angles and added back to the commanded ones.
 
@@ -43,9 +43,10 @@ from typing import Callable
 import numpy as np
 
 from arrl.deploy.lcm_types import leg_control_command_lcmt, leg_control_data_lcmt, state_estimator_lcmt
-from arrl.robot.interface import N_JOINTS, CommandLimits, LegCommand, RobotReading, RobotState
-from arrl.robot.attitude import rpy_scalar
-from arrl.robot.params import MINI_CHEETAH, HardwareMap
+from arrl.model.interface import N_JOINTS, CommandLimits, LegCommand, RobotReading, RobotState
+from arrl.model.attitude import rpy_scalar
+from arrl.model.params import HardwareMap, RobotParams
+from arrl.robots import DEFAULT_PARAMS
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=255"  # LCM's default multicast provider
 COMMAND_CHANNEL = "arrl_leg_command"  # what ArrlBridge_Controller listens to
@@ -76,8 +77,7 @@ def quat_to_matrix(quat) -> list[list[float]]:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
 
 
-def command_message(command: LegCommand, encoder_offset: np.ndarray,
-                    hardware: HardwareMap = MINI_CHEETAH.hardware) -> leg_control_command_lcmt:
+def command_message(command: LegCommand, encoder_offset: np.ndarray, hardware: HardwareMap) -> leg_control_command_lcmt:
     """The first tick of a command in Cheetah-Software's layout and joint conventions (joint-space
     fields; Cartesian ones zero)."""
     msg = leg_control_command_lcmt()
@@ -97,13 +97,14 @@ class LcmRobot:
     Args:
         limits: the export's command limits (its damping command is what every stop sends).
         config: URL, channels, period, calibration.
+        params: the robot it speaks to (kinematics, hardware map): the export's.
         lc: an existing ``lcm.LCM`` to share (a test peer on ``memq://`` must share the bus);
             None: a new one on ``config.url``.
         clock: monotonic seconds.
     """
 
     def __init__(self, limits: CommandLimits, config: LcmBridgeConfig = LcmBridgeConfig(), lc=None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, params: RobotParams = DEFAULT_PARAMS):
         try:
             import lcm
         except ImportError:
@@ -121,7 +122,7 @@ class LcmRobot:
         self.limits = limits
         self.control_period = config.control_period
         self.dt = config.leg_tick
-        self.params = MINI_CHEETAH  # the robot the bridge speaks to (kinematics, limits)
+        self.params = params
         from arrl.controllers.mpc.legs import LegKinematics  # the feet of the estimate
 
         self._legs = LegKinematics(self.params)

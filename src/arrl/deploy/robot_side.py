@@ -7,7 +7,7 @@ whatever the off-robot side does: it hands over only in the stance the export ex
 (kp 0, tau_ff 0, kd ``damping_kd``) for good on a command older than ``command_timeout``, a pitch
 ``pitch_limit`` past the pitch at hand-over, or a command outside the limits. :class:`RobotSideParams`
 holds these numbers, taken from the export's ``deploy.json`` (:class:`~arrl.deploy.spec.DeploySpec`)
-through the same :class:`~arrl.robot.interface.CommandLimits` the runtime clips into, so both sides
+through the same :class:`~arrl.model.interface.CommandLimits` the runtime clips into, so both sides
 hold a command to the same limits; :meth:`RobotSideParams.to_yaml` writes them in the layout of
 Cheetah-Software's ``ControlParameters`` (collection ``user-parameters``).
 """
@@ -20,8 +20,9 @@ import numpy as np
 
 from arrl.deploy.controller import DeployController, SafetyConfig
 from arrl.deploy.spec import DeploySpec
-from arrl.robot.params import LEG_NAMES, MINI_CHEETAH, HardwareMap
-from arrl.robot.poses import QUADRUPED_STANCE_LEG, biped_hind_leg
+from arrl.model.params import LEG_NAMES
+from arrl.model.poses import biped_hind_leg
+from arrl.robots import robot_params
 
 HANDOVER_STANCES = ("export", "quadruped")  # the export's bipedal stance, or the quadruped one (MIT's simulator)
 LEG_FIELDS = ("q_min", "q_max", "tau_max", "stance_q")  # per joint, written as one (abad, hip, knee) vector per leg
@@ -50,7 +51,7 @@ class RobotSideParams:
 
     @classmethod
     def from_export(cls, spec: DeploySpec, stance: str = "export", safety: SafetyConfig = SafetyConfig(),
-                    stand_seconds: float = 3.0, hardware: HardwareMap = MINI_CHEETAH.hardware) -> "RobotSideParams":
+                    stand_seconds: float = 3.0) -> "RobotSideParams":
         """The parameters of an export. ``stance``: "export" hands over in the bipedal stance its
         controller balances around; "quadruped" in the quadruped stance (a check in a simulator
         without the supporting sticks, where the bipedal stance cannot be reached)."""
@@ -58,12 +59,14 @@ class RobotSideParams:
             raise ValueError(f"stance must be one of {', '.join(HANDOVER_STANCES)}, got {stance!r}")
         controller = DeployController(spec, lambda obs: np.zeros(spec.action_dim), None, safety)
         limits = controller.limits
+        params = robot_params(spec.robot)
+        hardware = params.hardware
         if stance == "export":
             q = controller.walker.stance_targets()
             config = spec.controller
-            pitch = biped_hind_leg(config["k"], config["knee"])[2]
+            pitch = biped_hind_leg(config["k"], config["knee"], params)[2]
         else:
-            q, pitch = np.tile(QUADRUPED_STANCE_LEG, 4), 0.0
+            q, pitch = np.tile(params.stance.quadruped_leg, 4), 0.0
         # angles on the robot's side of the map; a sign flip swaps a range's ends
         low, high = hardware.to_robot(limits.joint_limits[:, 0]), hardware.to_robot(limits.joint_limits[:, 1])
         return cls(

@@ -1,8 +1,8 @@
-"""The MuJoCo simulator as a :class:`~arrl.robot.interface.Robot`, under any reality-gap profile.
+"""The MuJoCo simulator as a :class:`~arrl.model.interface.Robot`, under any reality-gap profile.
 
 :class:`SimulatedRobot` starts each episode exactly as the training env does (the same profile
 draw, spawn in the bipedal stance and settle, from the same seed: it calls the env's own reset)
-and then lets the runtime drive the env's :class:`~arrl.robots.sim_robot.SimRobot` alone: the
+and then lets the runtime drive the env's :class:`~arrl.sim.sim_robot.SimRobot` alone: the
 runtime's controller, not the env's, makes every command. Each step is scored with the env's
 reward (paper eq. 3) and fall criterion, so a deployed episode and a training episode give the
 same numbers. Importing this module pulls in MuJoCo and gymnasium, not torch.
@@ -10,7 +10,7 @@ same numbers. Importing this module pulls in MuJoCo and gymnasium, not torch.
 
 from __future__ import annotations
 
-from arrl.robot.interface import LegCommand, RobotReading
+from arrl.model.interface import LegCommand, RobotReading
 from arrl.deploy.spec import DeploySpec
 
 
@@ -24,7 +24,7 @@ class SimulatedRobot:
         env_kwargs.pop("progressive_starts", None)  # a training option: here the runtime's schedule rules
         if max_steps is not None:
             env_kwargs["max_steps"] = int(max_steps)
-        config = BipedalWalkConfig(gait=spec.gait, base_controller=spec.base_controller,
+        config = BipedalWalkConfig(robot=spec.robot, gait=spec.gait, base_controller=spec.base_controller,
                                    residual_scale=spec.residual_scale, residual_form=spec.residual_form,
                                    profile=spec.trained_profile if profile is None else profile, **env_kwargs)
         self.env = BipedalWalkEnv(config)

@@ -13,7 +13,7 @@ robot's physical range; :mod:`arrl.deploy.bundle` reads and checks a folder.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -23,9 +23,10 @@ from arrl.controllers.base_controller import BaseControllerConfig, as_theta
 from arrl.controllers.gaits import GAITS
 from arrl.limits import Limit
 from arrl.modes.walk import RESIDUAL_FORMS
-from arrl.robot.interface import CommandLimits
-from arrl.robot.params import JOINT_NAMES, MINI_CHEETAH, RobotParams
+from arrl.model.interface import CommandLimits
+from arrl.model.params import JOINT_NAMES, RobotParams
 from arrl.typed import check_fields, conform, field_types
+from arrl.robots import DEFAULT_ROBOT, robot_params
 
 FORMAT_VERSION = 1
 POLICY_FILE = "policy.onnx"
@@ -72,6 +73,7 @@ class DeploySpec:
     eval_profile: str  # profile of the evaluations that picked the best policy
     env: dict  # the env's remaining settings (episode length, settle range, reward weights) for the simulator robot
     source: dict  # the run: folder, agent, optimiser, family, seed
+    robot: str = DEFAULT_ROBOT  # the robot it was trained on (exports made before robots were named: the default)
 
     @property
     def ticks_per_step(self) -> int:
@@ -95,7 +97,7 @@ class DeploySpec:
         ValueError naming the first bad field (one line)."""
         if not isinstance(data, dict):
             raise ValueError(f"{DEPLOY_FILE} must hold a JSON object, got {type(data).__name__}")
-        missing = [f.name for f in fields(cls) if f.name not in data]
+        missing = [f.name for f in fields(cls) if f.name not in data and f.default is MISSING]
         if missing:
             raise ValueError(f"{DEPLOY_FILE}: missing fields {', '.join(missing)}")
         if data["format_version"] != FORMAT_VERSION:
@@ -104,8 +106,9 @@ class DeploySpec:
         spec.check()
         return spec
 
-    def check(self, params: RobotParams = MINI_CHEETAH) -> None:
-        """Every field in its physical range on the robot ``params``; ValueError naming the first bad one.
+    def check(self, params: RobotParams | None = None) -> None:
+        """Every field in its physical range on the robot ``params`` (None: the spec's robot's);
+        ValueError naming the first bad one.
 
         Types first (a hand-built spec is held to them as a file is), then ranges: what the robot's
         parameters allow (joint ranges, torque limits), what :class:`CommandLimits` bounds the gains
@@ -113,6 +116,14 @@ class DeploySpec:
         where = f"{DEPLOY_FILE}: "
         for name, hint in field_types(type(self)).items():
             conform(getattr(self, name), hint, f"{where}{name}")
+        try:
+            own = robot_params(self.robot)
+        except ValueError as error:
+            raise ValueError(f"{where}robot: {error}") from None
+        if params is not None and params.name != own.name:
+            raise ValueError(f"{where}the export is the {own.name}'s, not the {params.name}'s: it runs on the robot it "
+                             "was trained on")
+        params = own if params is None else params
         for name, limit in RANGES.items():
             try:
                 limit.check(f"{where}{name}", getattr(self, name))
@@ -170,7 +181,7 @@ class DeploySpec:
         from arrl.envs.bipedal import BipedalWalkConfig
 
         # what the simulator robot (arrl.deploy.sim) sets from the spec's own fields, or leaves the robot's
-        own = ("gait", "base_controller", "residual_scale", "residual_form", "profile", "theta", "controller",
+        own = ("robot", "gait", "base_controller", "residual_scale", "residual_form", "profile", "theta", "controller",
                "params", "model_options")
         clash = sorted(set(self.env) & set(own))
         if clash:

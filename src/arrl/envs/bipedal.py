@@ -14,7 +14,7 @@ original code). ARRL executes a' = residual_scale * pi(s) + pi_theta'(s), in one
 Every target is clipped to a per-joint range inside the hard limits; reaching it costs cost_l.
 ``base_controller=False`` is pure RL: no gait, no PD, residual_scale 1.
 
-The robot is a :class:`~arrl.robots.sim_robot.SimRobot` under a reality-gap ``profile``
+The robot is a :class:`~arrl.sim.sim_robot.SimRobot` under a reality-gap ``profile``
 (``"nominal"``, ``"randomised:R"`` drawn per episode, or a fixed evaluation profile): the
 controller and the policy read its sensors (bias, noise, encoder offsets, latency), the reward
 and the termination the true physics.
@@ -48,10 +48,11 @@ from arrl.envs import EPISODE_STEPS
 from arrl.envs.actions import checked_action
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
 from arrl.modes.walk import RESIDUAL_FORMS, ResidualConfig, WalkController
-from arrl.robot.model import ModelOptions
-from arrl.robot.params import MINI_CHEETAH, RobotParams
-from arrl.robot.poses import biped_stance
-from arrl.robots.sim_robot import SimRobot
+from arrl.model.builder import ModelOptions
+from arrl.model.params import RobotParams
+from arrl.model.poses import biped_stance
+from arrl.sim.sim_robot import SimRobot
+from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
 
 RESET_MODES = ("stance", "transition")
 OBSERVATION_NAMES = ("roll", "pitch", "yaw", "omega_x", "omega_y", "omega_z") + STATE_JOINTS
@@ -71,7 +72,7 @@ class BipedalWalkConfig:
     residual_scale: float | None = None  # weight of the policy in a'; None: 0.2 with the base controller, else 1
     hind_hips_only: bool = False  # 6-dim action without the hind knees (the original code)
     residual_form: str = "additive"  # "additive": the paper's a' = pi + pi_theta'; "integrated": the original's hind offsets
-    profile: str = "nominal"  # reality-gap profile (arrl/robots/profiles.toml): nominal, randomised:R, or a fixed one
+    profile: str = "nominal"  # reality-gap profile (arrl/sim/profiles.toml): nominal, randomised:R, or a fixed one
     # append the policy's hind offsets (4) and the gait clock (sin, cos of the cycle phase) to the
     # paper's 14-dim state: the offsets integrate past actions, so without them the task is not Markov
     observe_gait_state: bool = False
@@ -98,16 +99,20 @@ class BipedalWalkConfig:
     # 0.4 s, though a deployment waits 2 s, because residuals trained with 2 s fall more often on
     # randomised:0.1 and nominal (docs/results/deployment.md)
     progressive_start_delay_s: float = ORIGINAL_START_DELAY_S
-    controller: BaseControllerConfig = BaseControllerConfig()  # stance and front-leg options of pi_theta'
-    params: RobotParams = MINI_CHEETAH  # the robot (a perturbed copy gives a perturbed robot)
+    robot: str = DEFAULT_ROBOT  # the robot (a name of arrl.robots.robot_names(), or a robot folder's path)
+    controller: BaseControllerConfig | None = None  # stance and front-leg options of pi_theta'; None: the robot's
+    params: RobotParams | None = None  # None: the robot's; a perturbed copy of them gives a perturbed robot
     model_options: ModelOptions = ModelOptions()  # timestep, integrator, position-mode PD gains
 
     def __post_init__(self):
+        own = robot_params(self.robot)  # an unknown robot fails here, with the known ones listed
+        if self.params is not None and self.params.name != own.name:
+            raise ValueError(f"params are the {self.params.name}'s, but robot is {self.robot!r}")
         gait = check_gait(self.gait)
         object.__setattr__(self, "gait", gait)
         if self.residual_form not in RESIDUAL_FORMS:
             raise ValueError(f"residual_form must be one of {', '.join(RESIDUAL_FORMS)}, got {self.residual_form!r}")
-        from arrl.robots.profiles import get_profile
+        from arrl.sim.profiles import get_profile
 
         get_profile(self.profile)  # an unknown name fails here, with the valid ones listed
         if self.reset_mode not in RESET_MODES:
@@ -130,6 +135,16 @@ class BipedalWalkConfig:
             as_theta(self.theta, gait, self.gait_ranges)
 
     @property
+    def robot_params(self) -> RobotParams:
+        """The robot's parameter set: ``params``, or the robot's own."""
+        return self.params if self.params is not None else robot_params(self.robot)
+
+    @property
+    def controller_config(self) -> BaseControllerConfig:
+        """The options of pi_theta': ``controller``, or the robot's own."""
+        return self.controller if self.controller is not None else get_robot(self.robot).controller
+
+    @property
     def effective_residual_scale(self) -> float:
         if self.residual_scale is not None:
             return float(self.residual_scale)
@@ -139,7 +154,7 @@ class BipedalWalkConfig:
 def observation_high(config: BipedalWalkConfig) -> np.ndarray:
     """The observation's upper bounds (the lower ones are their negatives), float32."""
     # joints may overshoot their hard limits a little in contact: bound them with a margin
-    joint_bound = np.abs(config.params.joint_ranges[STATE_JOINT_INDEX]).max(axis=1) + 0.5
+    joint_bound = np.abs(config.robot_params.joint_ranges[STATE_JOINT_INDEX]).max(axis=1) + 0.5
     high = np.concatenate([[np.pi] * 3, [MAX_ANGULAR_SPEED] * 3, joint_bound]).astype(np.float32)
     if config.observe_gait_state:
         high = np.concatenate([high, [config.hind_offset_limit] * 4, [1.0, 1.0]]).astype(np.float32)
@@ -158,7 +173,7 @@ def walk_controller(config: BipedalWalkConfig, theta=None, progressive=None, sto
     dt = config.model_options.timestep
     return WalkController(
         gait, as_theta(theta, config.gait, config.gait_ranges), ResidualConfig.of(config, config.effective_residual_scale),
-        config.controller, config.params, dt, max(1, int(round(config.policy_dt / dt))),
+        config.controller_config, config.robot_params, dt, max(1, int(round(config.policy_dt / dt))),
         config.model_options.default_kp, config.model_options.default_kd, -high, high, config.observe_gait_state,
         progressive, stop_seconds, base_controller=config.base_controller, theta_ranges=config.gait_ranges)
 
@@ -191,11 +206,11 @@ class BipedalWalkEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
-        self.robot = SimRobot(config.params, config.model_options, config.profile)
+        self.robot = SimRobot(config.robot_params, config.model_options, config.profile)
         self.sim = self.robot.sim
         self.ticks_per_step = max(1, self.sim.ticks(config.policy_dt))
         self.metadata = {**self.metadata, "render_fps": round(1.0 / (self.ticks_per_step * self.sim.dt))}
-        self._pose = biped_stance(config.controller.k, config.controller.knee, config.params)
+        self._pose = biped_stance(config.controller_config.k, config.controller_config.knee, config.robot_params)
         self.gait = config.gait if config.base_controller else None
         self.base_controller_on = config.base_controller
         self.residual_scale = config.effective_residual_scale

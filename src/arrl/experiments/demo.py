@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
+from arrl.robots import DEFAULT_ROBOT, check_robot, get_robot
 from arrl.sim.stance import settle_in_stance
 
-# the shipped default: a theta' found by `arrl gait-search` (command and figures in assets/theta/README.md)
-DEFAULT_PARAMS = Path(__file__).resolve().parents[1] / "assets" / "theta" / "sine.json"  # package data
+# the shipped default: a theta' found by `arrl gait-search` (command and figures in robots/mini_cheetah/theta/README.md)
+DEFAULT_THETA_FILE = get_robot(DEFAULT_ROBOT).theta_dir / "sine.json"  # package data
 MODES = ("trot", "stop", "to_biped", "walk", "to_quad", "trot_on")
 
 
@@ -26,6 +27,7 @@ class DemoConfig:
     """Options of ``arrl demo``."""
 
     seed: int = 0  # initial joint perturbation and the walking episode's settle
+    robot: str | None = None  # a name of arrl/robots/ or a robot folder's path; None: the walker's (default robot)
     trot_distance: float = 1.0  # m of trotting before the stop
     trot_speed: float = 0.4  # m/s
     trot_timeout: float = 8.0  # s; the trot phase fails if the distance is not reached by then
@@ -43,19 +45,24 @@ class DemoConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
 
 
-def load_walker(policy_run: str | Path | None = None, params_file: str | Path | None = None):
-    """(env config, theta', policy or None, description) from a run folder or a theta' JSON file."""
+def load_walker(policy_run: str | Path | None = None, params_file: str | Path | None = None, robot: str | None = None):
+    """(env config, theta', policy or None, description) from a run folder or a theta' JSON file
+    (neither: the robot's shipped Sine theta'). ``robot``, if given, must be theirs (ValueError)."""
     if policy_run is not None:
         from arrl.experiments.policy import load_best
 
         config, env, policy = load_best(policy_run, profile="nominal")  # the demo's robot is the nominal one
+        check_robot(robot, config.robot, f"run {str(policy_run)!r}")
         return env.config, env.theta, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
-    path = Path(params_file) if params_file is not None else DEFAULT_PARAMS
     from arrl.envs.bipedal import BipedalWalkConfig
-    from arrl.experiments.rollout import read_params
+    from arrl.experiments.rollout import params_robot, read_params
 
+    path = Path(params_file) if params_file is not None else get_robot(robot or DEFAULT_ROBOT).theta_dir / "sine.json"
     gait, theta, ranges = read_params(path)
-    return BipedalWalkConfig(gait=gait, gait_ranges=ranges), theta, None, {"source": str(path), "family": "base controller", "gait": gait}
+    found_on = params_robot(path)
+    check_robot(robot, found_on, f"params file {str(path)!r}")
+    return (BipedalWalkConfig(robot=robot or found_on, gait=gait, gait_ranges=ranges), theta, None,
+            {"source": str(path), "family": "base controller", "gait": gait})
 
 
 class _Recorder:
@@ -120,8 +127,8 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
     from arrl.envs.bipedal import walk_controller
     from arrl.sim.simulator import Simulator
 
-    env_config, theta, policy, source = load_walker(policy_run, params_file)
-    sim = Simulator(env_config.params, env_config.model_options)
+    env_config, theta, policy, source = load_walker(policy_run, params_file, config.robot)
+    sim = Simulator(env_config.robot_params, env_config.model_options)
     walker = walk_controller(env_config, theta, stop_seconds=config.stop_seconds)
     rec = _Recorder(sim, video)
     machine = ModeMachine(sim, demo_modes(config, walker, policy, env_config), on_mode=rec.switch,

@@ -121,8 +121,10 @@ def _source(path: Path):
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
         raise ValueError(f"{path} is neither a run folder nor a theta' file with 'gait' and 'theta': {error}") from None
     from arrl.controllers.base_controller import as_theta
+    from arrl.experiments.rollout import params_robot
 
-    return f"{path.stem} theta' (bb, {gait})", TrainConfig(agent="none", gait=gait), as_theta(theta, gait), None
+    config = TrainConfig(robot=params_robot(path), agent="none", gait=gait)
+    return f"{path.stem} theta' (bb, {gait})", config, as_theta(theta, gait), None
 
 
 def paired_falls(direct_fell, progressive_fell) -> dict:
@@ -151,14 +153,14 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
     and the falls as pairs (:func:`paired_falls`: ``fell_only_direct``, ``fell_only_progressive``,
     ``p_progressive_worse``).
 
-    ``sources``: run folders and theta' JSON files (``assets/theta/*.json``); ``profiles`` None:
-    the fixed evaluation profiles of ``arrl/robots/profiles.toml``. ``on_row(row, done, total)``,
+    ``sources``: run folders and theta' JSON files (``robots/mini_cheetah/theta/*.json``); ``profiles`` None:
+    the fixed evaluation profiles of ``arrl/sim/profiles.toml``. ``on_row(row, done, total)``,
     if given, is called as each row is complete (a long table's progress).
     """
     from arrl.envs.episodes import run_episodes
     from arrl.experiments.export import deploy_spec
     from arrl.learning.trainer import make_env
-    from arrl.robots.profiles import evaluation_profiles
+    from arrl.sim.profiles import evaluation_profiles
 
     profiles = list(evaluation_profiles() if profiles is None else profiles)
     rows = []

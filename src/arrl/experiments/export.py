@@ -74,7 +74,7 @@ def deploy_spec(config, env, run: Path | str) -> DeploySpec:
     c = env.config
     names = observation_names(c.observe_gait_state)
     space = env.observation_space
-    params = c.params
+    params = c.robot_params
     return DeploySpec(
         format_version=FORMAT_VERSION, gait=env.gait if c.base_controller else c.gait, theta=theta_dict(env.theta),
         base_controller=c.base_controller, residual_scale=env.residual_scale, residual_form=c.residual_form,
@@ -86,7 +86,7 @@ def deploy_spec(config, env, run: Path | str) -> DeploySpec:
         policy_dt=env.ticks_per_step * env.sim.dt, physics_dt=env.sim.dt,
         kp=float(c.model_options.default_kp), kd=float(c.model_options.default_kd),
         joint_limits=tuple(map(tuple, params.joint_ranges.tolist())), torque_limits=tuple(params.torque_limits.tolist()),
-        controller=asdict(c.controller), pitch_limit=c.pitch_limit,
+        robot=c.robot, controller=asdict(c.controller_config), pitch_limit=c.pitch_limit,
         trained_profile=config.profile, eval_profile=config.eval_profile,
         env=config.env_kwargs.to_dict(),
         source={"run": str(run), "agent": config.agent, "optimiser": config.optimiser, "family": config.family,

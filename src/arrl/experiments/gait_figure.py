@@ -10,14 +10,15 @@ from arrl.controllers.base_controller import gait_shape, mid_theta, theta_dict
 from arrl.controllers.gaits import GAITS, GaitGeometry, foot_path
 
 
-def plot_gaits(out: str | Path, thetas: dict[str, np.ndarray] | None = None, samples: int = 400) -> dict:
-    """Draw the four foot paths (swing and stance) relative to the stance foot; returns what was drawn."""
+def plot_gaits(out: str | Path, params=None, thetas: dict[str, np.ndarray] | None = None, samples: int = 400) -> dict:
+    """Draw the four foot paths (swing and stance) relative to the stance foot of the robot ``params``
+    (None: the default robot); returns what was drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    geometry = GaitGeometry.bipedal()
+    geometry = GaitGeometry.bipedal() if params is None else GaitGeometry.bipedal(params=params)
     figure, axes = plt.subplots(2, 2, figsize=(9, 6.5), constrained_layout=True)
     drawn = {}
     for ax, gait in zip(axes.flat, GAITS):

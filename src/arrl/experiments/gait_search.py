@@ -27,6 +27,7 @@ from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, as_theta, the
 from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkConfig
 from arrl.experiments.rollout import RolloutConfig, run_rollout
+from arrl.robots import DEFAULT_ROBOT
 from arrl.learning.config import TrainConfig
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
@@ -68,10 +69,11 @@ class GaitSearchConfig:
         """The trainer's pure black-box run of this search."""
         env_kwargs = dict(self.env_kwargs)
         profile = env_kwargs.pop("profile", "nominal")
+        robot = env_kwargs.pop("robot", DEFAULT_ROBOT)
         # an upper bound: the search ends when the optimiser's budget is spent
         steps = self.budget * self.episodes_per_candidate * BipedalWalkConfig(**env_kwargs).max_steps
         return TrainConfig(
-            agent="none", optimiser=self.optimiser, gait=self.gait, seed=self.seed, steps=steps,
+            robot=robot, agent="none", optimiser=self.optimiser, gait=self.gait, seed=self.seed, steps=steps,
             profile=profile, eval_profile=profile, env_kwargs=env_kwargs,
             optimiser_budget=self.budget, optimiser_sigma=self.sigma,
             theta0="middle" if self.theta0 is None else tuple(self.theta0),

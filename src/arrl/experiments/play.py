@@ -25,7 +25,7 @@ import numpy as np
 
 from arrl import limits
 from arrl.modes.machine import Kneel, StandUp, StopTrot, Trot, Walk
-from arrl.robots.profiles import PUSH_SECONDS
+from arrl.sim.profiles import PUSH_SECONDS
 
 # GLFW key codes (glfw.KEY_*) of the keys the session answers, and what each asks for
 KEYS = {
@@ -379,15 +379,15 @@ def run_viewer(session: PlaySession) -> dict:
     return result
 
 
-def play(config: PlayConfig = PlayConfig(), policy_run=None, params_file=None, log=None) -> dict:
-    """``arrl play``: a run's policy (or a theta' file, or the shipped default) in the live viewer."""
+def play(config: PlayConfig = PlayConfig(), policy_run=None, params_file=None, log=None, robot: str | None = None) -> dict:
+    """``arrl play``: a run's policy (or a theta' file, or the robot's shipped default) in the live viewer."""
     from arrl.envs.bipedal import walk_controller
     from arrl.experiments.demo import load_walker
     from arrl.sim.simulator import Simulator
 
     if not has_display():  # before the walker loads
         raise RuntimeError(no_display())
-    env_config, theta, policy, source = load_walker(policy_run, params_file)
-    sim = Simulator(env_config.params, env_config.model_options)
+    env_config, theta, policy, source = load_walker(policy_run, params_file, robot)
+    sim = Simulator(env_config.robot_params, env_config.model_options)
     session = PlaySession(sim, walk_controller(env_config, theta), policy, env_config, config, log)
     return {"walker": source, **run_viewer(session)}

@@ -22,6 +22,7 @@ import numpy as np
 
 from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, as_theta, mid_theta, random_theta, theta_dict
 from arrl.controllers.gaits import check_gait
+from arrl.robots import DEFAULT_ROBOT, robot_params
 from arrl.envs.bipedal import BipedalWalkEnv
 from arrl.envs.episodes import run_episode, summarise
 
@@ -47,6 +48,15 @@ def read_params(path: str | Path) -> tuple[str | None, np.ndarray]:
         raise ValueError(f"params file {str(path)!r}: {error}") from None
 
 
+def params_robot(path: str | Path) -> str:
+    """The robot a parameter file's theta' was found on (files from before robots were named: the
+    default robot)."""
+    robot = json.loads(Path(path).read_text()).get("robot", DEFAULT_ROBOT)
+    if not isinstance(robot, str):
+        raise ValueError(f"params file {str(path)!r}: robot must be a string, got {robot!r}")
+    return robot
+
+
 def read_params_file(path: str | Path):
     """(gait, theta') of :func:`read_params`."""
     gait, theta, _ = read_params(path)
@@ -54,12 +64,14 @@ def read_params_file(path: str | Path):
 
 
 def write_params_file(path: str | Path, gait: str | None, theta, gait_ranges: str = DEFAULT_THETA_RANGES,
-                      **extra) -> Path:
+                      robot: str = DEFAULT_ROBOT, **extra) -> Path:
     """Write a parameter file; ``extra`` keys (e.g. the command, the figures) go beside gait and theta.
-    ``gait_ranges`` (the ranges theta' was searched in) is written where it is not the paper's."""
+    ``gait_ranges`` (the ranges theta' was searched in) is written where it is not the paper's;
+    ``robot`` (the robot it was found on) always."""
     path = Path(path)
     named = {} if gait_ranges == DEFAULT_THETA_RANGES else {"gait_ranges": gait_ranges}
-    body = {"gait": gait or "none", "theta": theta_dict(as_theta(theta, gait, gait_ranges)), **named, **extra}
+    body = {"gait": gait or "none", "theta": theta_dict(as_theta(theta, gait, gait_ranges)),
+            "robot": robot_params(robot).name, **named, **extra}
     path.write_text(json.dumps(body, indent=2) + "\n")
     return path
 

@@ -7,8 +7,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from arrl import limits
-from arrl.robot.params import JOINT_NAMES
-from arrl.robot.poses import STANCES, stance
+from arrl.model.params import JOINT_NAMES
+from arrl.model.poses import STANCES, stance
+from arrl.robots import DEFAULT_ROBOT, robot_params
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
 
@@ -18,12 +19,14 @@ class StandConfig:
     """Options of ``arrl stand``."""
 
     mode: str = "quadruped"  # "quadruped" or "biped"
+    robot: str = DEFAULT_ROBOT  # a name of arrl/robots/, or a robot folder's path
     seconds: float = 10.0  # simulated time to hold the stance
     seed: int = 0  # seeds the initial joint perturbation
     perturbation: float = 0.05  # rad, uniform +- on every initial joint angle (targets stay nominal)
     drop: float = 0.005  # m, start this far above the floor so the robot settles onto it
 
     def __post_init__(self):
+        robot_params(self.robot)
         if self.mode not in STANCES:
             raise ValueError(f"unknown mode {self.mode!r}; choose from {', '.join(STANCES)}")
         limits.SIM_SECONDS.check("seconds", self.seconds)
@@ -32,7 +35,7 @@ class StandConfig:
 
 def run_stand(config: StandConfig = StandConfig(), sim: Simulator | None = None) -> dict:
     """Settle into the stance from a perturbed start and hold it; report how well it held."""
-    sim = sim or Simulator()
+    sim = sim or Simulator(robot_params(config.robot))
     pose = stance(config.mode, sim.params)
     settle_in_stance(sim, pose, np.random.default_rng(config.seed), config.perturbation, settle_s=0.0, drop=config.drop)
     n_ticks = sim.ticks(config.seconds)

@@ -3,15 +3,23 @@ a hold on two legs under the PD-only base controller, with an optional video."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from arrl.controllers.base_controller import as_theta
 from arrl.envs.bipedal import BipedalWalkConfig, walk_controller
 from arrl.modes.machine import ModeMachine, Walk
-from arrl.modes.transition import TransitionConfig, biped_to_quad, on_toes_and_sticks, quad_to_biped, settle_in_stance
+from arrl.modes.transition import (
+    TransitionConfig,
+    biped_to_quad,
+    on_toes_and_sticks,
+    quad_to_biped,
+    robot_transition,
+    settle_in_stance,
+)
 from arrl.sim.render import FrameClock, Renderer, VideoWriter
+from arrl.robots import DEFAULT_ROBOT, robot_id, robot_params
 from arrl.sim.simulator import Simulator
 
 TARGETS = ("biped", "quad")
@@ -32,9 +40,11 @@ class TransitionRunConfig:
     hold_theta: tuple[float, ...] = HOLD_THETA  # theta' of that hold
     video: str | None = None  # MP4 path; None: no video
     video_size: tuple[int, int] = (640, 480)  # width, height in pixels
-    transition: TransitionConfig = field(default_factory=TransitionConfig)
+    robot: str = DEFAULT_ROBOT  # a name of arrl/robots/, or a robot folder's path
+    transition: TransitionConfig | None = None  # None: the robot's
 
     def __post_init__(self):
+        robot_params(self.robot)
         if self.to not in TARGETS:
             raise ValueError(f"to must be one of {', '.join(TARGETS)}, got {self.to!r}")
         if self.perturbation < 0:
@@ -55,7 +65,7 @@ def hold_biped(sim: Simulator, seconds: float, theta=HOLD_THETA, on_frame=None,
     pitch it stands at now. It is the walking mode (:class:`~arrl.modes.machine.Walk`) with a
     PD-only theta' and no residual, at the policy rate of the bipedal task (50 Hz).
     """
-    config = BipedalWalkConfig(gait=None, theta=tuple(theta))
+    config = BipedalWalkConfig(gait=None, theta=tuple(theta), robot=robot_id(sim.params), params=sim.params)
     frames = FrameClock(frame_period, start=sim.time + frame_period)
 
     def sample() -> None:
@@ -79,26 +89,27 @@ def hold_biped(sim: Simulator, seconds: float, theta=HOLD_THETA, on_frame=None,
 
 def run_transition(config: TransitionRunConfig = TransitionRunConfig(), sim: Simulator | None = None) -> dict:
     """Settle in the start stance from a perturbed start, run the transition (and the hold)."""
-    sim = sim or Simulator()
+    sim = sim or Simulator(robot_params(config.robot))
+    transition = config.transition or robot_transition(sim.params)
     rng = np.random.default_rng(config.seed)
     targets = settle_in_stance(sim, START_STANCE[config.to], rng, config.perturbation, config.settle_s)
     run = quad_to_biped if config.to == "biped" else biped_to_quad
     renderer = Renderer(sim.model, *config.video_size) if config.video else None
-    fps = round(1.0 / config.transition.frame_period)
+    fps = round(1.0 / transition.frame_period)
     with VideoWriter(config.video, fps=fps) as video:
         on_frame = (lambda s: video.append(renderer.frame(s.data))) if renderer else None
-        result = run(sim, config.transition, targets, on_frame)
+        result = run(sim, transition, targets, on_frame)
         sim.check_stable()
         hold = None
         if config.hold_s > 0 and result.success:
             hold = hold_biped(sim, config.hold_s, config.hold_theta, on_frame,
-                              config.transition.frame_period)
+                              transition.frame_period)
     if renderer:
         renderer.close()
     out = result.as_dict()
     out.pop("final_targets")
     out["phases"] = [asdict(p) for p in result.phases]
-    out["config"] = {"to": config.to, "seed": config.seed, "perturbation": config.perturbation,
+    out["config"] = {"to": config.to, "robot": sim.params.name, "seed": config.seed, "perturbation": config.perturbation,
                      "settle_s": config.settle_s, "hold_s": config.hold_s}
     if config.hold_s > 0:
         out["hold"] = hold

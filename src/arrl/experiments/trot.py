@@ -11,7 +11,7 @@ lateral push (an impulse, N s, spread over ``push_duration``) hits the torso in 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,7 @@ from arrl import limits
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
 from arrl.controllers.mpc.srb import euler_zyx
 from arrl.sim.render import FrameClock
+from arrl.robots import DEFAULT_ROBOT, robot_params
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
 
@@ -31,6 +32,7 @@ class TrotConfig:
     """Options of ``arrl trot``. The seed draws the initial joint perturbation and heading."""
 
     gait: str = "trot"  # the moving gait (arrl.controllers.mpc.gait.GAITS)
+    robot: str = DEFAULT_ROBOT  # a name of arrl/robots/, or a robot folder's path
     # (s after the command starts, gait): changes of gait in motion, each at its first safe phase
     gait_changes: tuple[tuple[float, str], ...] = ()
     vx: float = 0.5  # m/s, forward command (body frame)
@@ -45,13 +47,14 @@ class TrotConfig:
     push: float = 0.0  # N s, lateral impulse on the torso (toward its left) in the middle of the trot
     push_duration: float = 0.1  # s over which the push is spread
     recovery_window: float = 2.0  # s at the end in which a pushed run must be back on track
-    controller: LocomotionConfig = field(default_factory=LocomotionConfig)
+    controller: LocomotionConfig | None = None  # None: the robot's
     video: str | None = None  # MP4 path; None: no video
     video_fps: int = 30
 
     def __post_init__(self):
         from arrl.controllers.mpc.gait import gait_named
 
+        robot_params(self.robot)
         gait_named(self.gait)
         changes = tuple((float(t), str(g)) for t, g in self.gait_changes)
         object.__setattr__(self, "gait_changes", changes)
@@ -80,7 +83,7 @@ def _start(sim: Simulator, config: TrotConfig) -> None:
 
 def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) -> dict:
     """Stand, trot at the command for ``seconds``, and measure it."""
-    sim = sim or Simulator()
+    sim = sim or Simulator(robot_params(config.robot))
     _start(sim, config)
     controller = ConvexMPCLocomotion(sim, config.controller, config.gait)
     chunk = sim.ticks(SAMPLE_SECONDS)
@@ -204,14 +207,14 @@ def _summary(config: TrotConfig, controller: ConvexMPCLocomotion, samples: np.nd
 
 
 def speed_envelope(gait: str, speeds, seconds: float = 6.0, seed: int = 0, tolerance: float = 0.1,
-                   log=None) -> dict:
+                   log=None, robot: str = DEFAULT_ROBOT) -> dict:
     """``gait`` commanded at each forward speed of ``speeds`` (m/s) for ``seconds`` on the nominal
     robot: whether it stayed up and tracked within ``tolerance`` (a fraction of the command, after
     the transient), with the MPC's solve times and the real-time factor. The envelope is the
     contiguous run of tracked speeds from the slowest outward, forward and backward."""
     rows = []
     for vx in speeds:
-        result = run_trot(TrotConfig(gait=gait, vx=float(vx), seconds=seconds, seed=seed,
+        result = run_trot(TrotConfig(gait=gait, robot=robot, vx=float(vx), seconds=seconds, seed=seed,
                                      transient=min(2.0, seconds / 2), recovery_window=min(2.0, seconds / 2)))
         measured = result["mean_velocity_body"][0]
         tracked = not result["fell"] and abs(measured - vx) <= tolerance * abs(vx)
@@ -225,7 +228,7 @@ def speed_envelope(gait: str, speeds, seconds: float = 6.0, seed: int = 0, toler
                 f"{'' if tracked else ' (not tracked)'}")
     forward = sorted((r for r in rows if r["vx"] > 0), key=lambda r: r["vx"])
     backward = sorted((r for r in rows if r["vx"] < 0), key=lambda r: -r["vx"])
-    return {"gait": gait, "seconds": seconds, "seed": seed, "tolerance": tolerance, "rows": rows,
+    return {"gait": gait, "robot": robot_params(robot).name, "seconds": seconds, "seed": seed, "tolerance": tolerance, "rows": rows,
             "top_forward": _reach(forward), "top_backward": _reach(backward)}
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from arrl import limits
 from arrl.envs.bipedal import BipedalWalkConfig
+from arrl.robots import DEFAULT_ROBOT
 from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig, check_agent_class
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
@@ -21,7 +22,7 @@ DEFAULT_PRESET = "quick"  # what ``arrl train`` runs without arguments
 
 # BipedalWalkConfig fields a run sets through TrainConfig fields of their own (base_controller: off
 # for pure RL), so its env options must not set them
-_OWN_ENV_FIELDS = ("gait", "base_controller", "residual_scale", "residual_form", "profile")
+_OWN_ENV_FIELDS = ("robot", "gait", "base_controller", "residual_scale", "residual_form", "profile")
 # ... and those that are no option of a run's envs: theta' is the optimiser's (from a random start),
 # the robot and its model are the nominal ones under the run's reality-gap profile
 _NOT_ENV_OPTIONS = ("theta", "controller", "params", "model_options")
@@ -71,7 +72,7 @@ TrainEnvConfig = dataclasses.make_dataclass(
     bases=(_EnvOptions,), frozen=True)
 TrainEnvConfig.__module__ = __name__  # picklable, for the subprocess envs
 TrainEnvConfig.__doc__ = ("The bipedal env options of a training run: the fields of BipedalWalkConfig but gait, "
-                          "base_controller, residual_scale, residual_form, profile (TrainConfig's own), theta, "
+                          "robot, base_controller, residual_scale, residual_form, profile (TrainConfig's own), theta, "
                           "controller, params and model_options, with BipedalWalkConfig's defaults.")
 
 
@@ -130,6 +131,7 @@ class TrainConfig:
     """One training run. Family: ARRL (agent + optimiser), pure RL (optimiser "none"),
     pure black-box (agent "none"). Defaults are the paper's settings (``--preset paper``)."""
 
+    robot: str = DEFAULT_ROBOT  # the robot (arrl/robots/<name>/, or a robot folder's path); a run stays on it
     agent: str = "td3"  # "td3", "sac", "ppo", "none", or "module:Class" of any SB3-API agent
     optimiser: str = "cmaes"  # "cmaes", "tbpsa", "bo" or "none"
     gait: str = "rose"  # hind-leg gait of the base controller: line, sine, rose, triangle
@@ -231,7 +233,7 @@ class TrainConfig:
         for name in ("profile", "eval_profile", "bb_warmstart_profile"):
             if getattr(self, name) is not None:
                 try:
-                    BipedalWalkConfig(profile=getattr(self, name))
+                    BipedalWalkConfig(robot=self.robot, profile=getattr(self, name))
                 except ValueError as error:
                     raise ValueError(f"{name}: {error}") from None
         for name in ("steps", "episodes_per_update", "bb_warmstart_episodes_per_update", "eval_every",

@@ -84,6 +84,7 @@ def make_env(config: TrainConfig, profile: str | None = None, training: bool = F
     if not training:
         options["progressive_starts"] = 0.0
     return BipedalWalkEnv(
+        robot=config.robot,
         gait=config.gait,
         base_controller=config.family != "rl",
         residual_scale=config.residual_scale,

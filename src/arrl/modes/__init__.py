@@ -1,4 +1,4 @@
-"""The robot's locomotion modes on the one :class:`~arrl.robot.interface.Robot` interface.
+"""The robot's locomotion modes on the one :class:`~arrl.model.interface.Robot` interface.
 
 - :mod:`arrl.modes.transition`: quadruped <-> bipedal transitions (paper section II);
 - :mod:`arrl.modes.walk`: bipedal walking, pi_theta' plus the residual (sections III-B, III-C);

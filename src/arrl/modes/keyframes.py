@@ -4,7 +4,7 @@ Everything here lives in the robot's sagittal plane, x forward and z up, with th
 hind toe (foot centre) resting on the floor. When toe and stick tip both touch the floor the
 shank leans at gamma to the ground, so the hind knee is fixed over the toe and the knee angle
 alone places the hind hip; the torso pitch then follows from the hip angle (the standing
-geometry of eq. 1, :func:`~arrl.robot.kinematics.standing_pitch`). The front feet are put on
+geometry of eq. 1, :func:`~arrl.model.kinematics.standing_pitch`). The front feet are put on
 the floor by the front leg's inverse kinematics. All functions broadcast over arrays, so a
 whole phase's targets come out of one call.
 """
@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from arrl.robot.kinematics import StandingGeometry, planar_fk, planar_ik
-from arrl.robot.params import MINI_CHEETAH, RobotParams
+from arrl.model.kinematics import StandingGeometry, planar_fk, planar_ik
+from arrl.model.params import RobotParams
+from arrl.robots import DEFAULT_PARAMS
 
 FRONT_KNEE_SIGN = 1.0  # the front legs stay on the quadruped (knee > 0) branch throughout
 
@@ -24,7 +25,7 @@ def _shank_lean(geometry: StandingGeometry) -> float:
     return geometry.gamma - np.pi / 2
 
 
-def hind_hip_position(knee, params: RobotParams = MINI_CHEETAH) -> np.ndarray:
+def hind_hip_position(knee, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:
     """Hind hip (x, z) above the toe contact when toe and stick lie on the floor, shape (..., 2)."""
     g = StandingGeometry.from_params(params)
     lean = _shank_lean(g)
@@ -33,20 +34,20 @@ def hind_hip_position(knee, params: RobotParams = MINI_CHEETAH) -> np.ndarray:
     return knee_point - g.b * np.stack([np.sin(thigh), -np.cos(thigh)], axis=-1)
 
 
-def hind_hip_for_pitch(knee, pitch, params: RobotParams = MINI_CHEETAH):
+def hind_hip_for_pitch(knee, pitch, params: RobotParams = DEFAULT_PARAMS):
     """Hind hip angle that keeps the equivalent foot flat at a torso pitch (inverse of standing_pitch)."""
     g = StandingGeometry.from_params(params)
     return g.gamma - np.pi / 2 - np.asarray(knee, float) - np.asarray(pitch, float)
 
 
-def front_hip_position(knee, pitch, params: RobotParams = MINI_CHEETAH) -> np.ndarray:
+def front_hip_position(knee, pitch, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:
     """Front hip (x, z) for a hind knee on its equivalent foot and a torso pitch, shape (..., 2)."""
     a = StandingGeometry.from_params(params).a
     pitch = np.asarray(pitch, float)
     return hind_hip_position(knee, params) + a * np.stack([np.cos(pitch), np.sin(pitch)], axis=-1)
 
 
-def front_leg_on_floor(knee, pitch, foot_x, params: RobotParams = MINI_CHEETAH, lift=0.0):
+def front_leg_on_floor(knee, pitch, foot_x, params: RobotParams = DEFAULT_PARAMS, lift=0.0):
     """Front (hip, knee) that put the front foot on the floor at ``foot_x`` ahead of the hind toe.
 
     ``lift`` (m) raises the foot above that floor point. The point is taken into the torso frame
@@ -64,7 +65,7 @@ def front_leg_on_floor(knee, pitch, foot_x, params: RobotParams = MINI_CHEETAH, 
     return planar_ik(x_body, z_body, params.thigh_length, params.shank_length, FRONT_KNEE_SIGN)
 
 
-def feet_distance(front_leg, hind_leg, params: RobotParams = MINI_CHEETAH) -> float:
+def feet_distance(front_leg, hind_leg, params: RobotParams = DEFAULT_PARAMS) -> float:
     """Floor distance from hind toe to front foot when both stand on the floor with these legs.
 
     ``front_leg``/``hind_leg`` are (abad, hip, knee) with abad 0; the torso pitches so that both

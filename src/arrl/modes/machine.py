@@ -1,4 +1,4 @@
-"""The multi-modal sequence as one small mode machine on one :class:`~arrl.robot.interface.Robot`.
+"""The multi-modal sequence as one small mode machine on one :class:`~arrl.model.interface.Robot`.
 
 Each mode runs one controller of the stack until its goal or its limit: convex MPC trotting
 (:class:`Trot`) and stopping (:class:`StopTrot`), the quadruped -> bipedal transition
@@ -16,7 +16,7 @@ Default sequence (``arrl demo``): trot, stop, to_biped, walk, to_quad (graceful 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -24,7 +24,7 @@ import numpy as np
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
 from arrl.modes.transition import TransitionConfig, TransitionResult, biped_to_quad, quad_to_biped
 from arrl.modes.walk import WalkController
-from arrl.robot.interface import Robot
+from arrl.model.interface import Robot
 
 Sample = Callable[[], None]  # called after every chunk of a mode (timeline, video)
 Policy = Callable[[np.ndarray], np.ndarray]
@@ -104,7 +104,7 @@ class StandUp:
     """Quadruped -> bipedal transition (paper section II)."""
 
     name: str = "to_biped"
-    config: TransitionConfig = field(default_factory=TransitionConfig)
+    config: TransitionConfig | None = None  # None: the robot's
 
     def run(self, robot: Robot, context: dict, sample: Sample) -> dict:
         up = quad_to_biped(robot, self.config, on_frame=lambda _robot: sample())
@@ -167,7 +167,7 @@ class Kneel:
 
     name: str = "to_quad"
     policy: Policy | None = None  # the walking policy, whose residual fades with the stop
-    config: TransitionConfig = field(default_factory=TransitionConfig)
+    config: TransitionConfig | None = None  # None: the robot's
 
     def run(self, robot: Robot, context: dict, sample: Sample) -> dict:
         walker: WalkController | None = context.get("walker")

@@ -23,7 +23,7 @@ l 0.184, k_final 0.72, hip offsets in the joint zero): the fold, the ramp times,
 rates and k_start are the original's. The kneel pose (knee -0.4, pitch -0.4), the squat knee
 (-2.0) and the front feet kept where the fold put them are ours, chosen from our geometry so that
 the sticks land flat, the front legs reach the floor, and the CoM sits over our equivalent foot
-(l 0.172) when the stand-up starts; k_final is our centring k (0.51, :data:`DEFAULT_K`).
+(l 0.172) when the stand-up starts; k_final is our centring k (0.51, the robot's ``stance.k``).
 """
 
 from __future__ import annotations
@@ -36,20 +36,15 @@ import numpy as np
 
 from arrl.modes.keyframes import feet_distance, front_leg_on_floor, hind_hip_for_pitch
 from arrl.sim.support import SupportPolygon
-from arrl.robot.kinematics import StandingGeometry, standing_hip, standing_pitch
-from arrl.robot.params import JOINT_NAMES
-from arrl.robot.poses import (
-    BIPED_FRONT_LEG,
-    BIPED_KNEE,
-    DEFAULT_K,
-    QUADRUPED_STANCE_LEG,
-    biped_hind_leg,
-)
-from arrl.robot.interface import LegCommand, Robot
-from arrl.robot.model import ModelOptions
+from arrl.model.kinematics import StandingGeometry, standing_hip, standing_pitch
+from arrl.model.params import JOINT_NAMES
+from arrl.model.poses import biped_hind_leg
+from arrl.model.interface import LegCommand, Robot
+from arrl.model.builder import ModelOptions
 from arrl.sim.render import FrameClock
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
+from arrl.robots import DEFAULT_PARAMS, definition_of
 
 N_JOINTS = len(JOINT_NAMES)
 Leg = tuple[float, float, float]  # (abad, hip, knee), rad
@@ -80,17 +75,17 @@ class TransitionConfig:
     hands_back_ramp_s: float = 2.4  # original: about 2.4 s
     hands_back_hold_s: float = 0.2
     k_start: float = 0.516  # CoM fraction along the torso when the stand-up starts (original)
-    k_final: float = DEFAULT_K  # ... and when it ends: ours centres the CoM (the original's 0.72 does not)
+    k_final: float = DEFAULT_PARAMS.stance.k  # ... and when it ends: ours centres the CoM (the original's 0.72 does not)
     k_rate: float = 0.0003  # k change per tick during the stand-up (original)
     knee_rate: float = 0.0005  # rad per tick, hind knee during the stand-up (original)
-    stand_knee: float = BIPED_KNEE  # hind knee of the bipedal stance
-    arm_leg: Leg = BIPED_FRONT_LEG  # front legs in the bipedal stance (original)
+    stand_knee: float = DEFAULT_PARAMS.stance.biped_knee  # hind knee of the bipedal stance
+    arm_leg: Leg = DEFAULT_PARAMS.stance.biped_front_leg  # front legs in the bipedal stance (original)
     arm_ramp_s: float = 2.0  # front legs from the floor to arm_leg (original)
     hand_lift: float = 0.04  # m, before the arm ramp the front feet rise this far straight up (ours)
     hand_lift_s: float = 0.4  # ... in this long, the hind legs holding the squat (ours)
     settle_s: float = 0.5  # hold after the stand-up, then pitch_ref is read (original: 250 ticks)
     stop_s: float = 1.0  # graceful stop: last targets to the bipedal stance
-    quad_leg: Leg = QUADRUPED_STANCE_LEG  # every leg at the end of bipedal -> quadruped
+    quad_leg: Leg = DEFAULT_PARAMS.stance.quadruped_leg  # every leg at the end of bipedal -> quadruped
     unfold_settle_s: float = 0.5  # hold in the quadruped stance at the end
     pitch_tolerance: float = 0.15  # success: |pitch - stance pitch| on two legs
     level_tolerance: float = 0.1  # success: |roll|, |pitch| on four legs
@@ -368,42 +363,47 @@ def _legs(front: Leg, hind: Leg) -> np.ndarray:
 
 
 # --- running ----------------------------------------------------------------------------
-def stand_up(sim: Simulator, rng: np.random.Generator | None = None, config: TransitionConfig = TransitionConfig(),
+def stand_up(sim: Simulator, rng: np.random.Generator | None = None, config: TransitionConfig | None = None,
              perturbation: float = 0.05, on_frame: Callable[[Simulator], None] | None = None) -> TransitionResult:
     """A bipedal episode's start the long way: settle on four legs from a perturbed start, stand up."""
     targets = settle_in_stance(sim, "quadruped", rng, perturbation)
     return quad_to_biped(sim, config, targets, on_frame)
 
 
-def quad_to_biped(robot: Robot, config: TransitionConfig = TransitionConfig(), start_targets=None,
+def quad_to_biped(robot: Robot, config: TransitionConfig | None = None, start_targets=None,
                   on_frame: Callable[[Robot], None] | None = None) -> TransitionResult:
     """Stand the robot up from four legs onto its hind toes and sticks.
 
     Args:
         robot: a robot on four legs (its readings must carry an estimate, and it must sense its
             floor contacts: ``robot.support``); its gains are set to ``config.kp``, ``kd``.
-        config: poses, timing and tolerances.
+        config: poses, timing and tolerances; None: the robot's (``arrl/robots/<name>/robot.py``).
         start_targets: (12,) the joint targets the robot holds now; None: its measured angles.
         on_frame: called with ``robot`` every ``config.frame_period`` of its time (video).
     """
-    plan = TransitionPlan(config, robot.params, robot.dt)
+    plan = TransitionPlan(config or robot_transition(robot.params), robot.params, robot.dt)
     start = robot.read().q if start_targets is None else np.asarray(start_targets, float)
     return _run(robot, plan, "biped", plan.to_biped(start), on_frame)
 
 
-def biped_to_quad(robot: Robot, config: TransitionConfig = TransitionConfig(), start_targets=None,
+def biped_to_quad(robot: Robot, config: TransitionConfig | None = None, start_targets=None,
                   on_frame: Callable[[Robot], None] | None = None) -> TransitionResult:
     """From the bipedal stance (after walking's graceful stop) back down onto four legs, torso level.
 
     Args:
         robot: a robot on two legs, as bipedal walking left it (see :func:`quad_to_biped`).
-        config: poses, timing and tolerances.
+        config: poses, timing and tolerances; None: the robot's.
         start_targets: (12,) the last targets the bipedal controller commanded; None: measured angles.
         on_frame: called with ``robot`` every ``config.frame_period`` of its time (video).
     """
-    plan = TransitionPlan(config, robot.params, robot.dt)
+    plan = TransitionPlan(config or robot_transition(robot.params), robot.params, robot.dt)
     start = robot.read().q if start_targets is None else np.asarray(start_targets, float)
     return _run(robot, plan, "quad", plan.to_quad(start), on_frame)
+
+
+def robot_transition(params) -> TransitionConfig:
+    """The transitions' config of the robot whose parameter set ``params`` is."""
+    return definition_of(params).transition
 
 
 def _estimate(robot: Robot):

@@ -3,7 +3,7 @@
 :class:`WalkController` is the one bipedal walking controller of the project: the training env
 (:class:`~arrl.envs.bipedal.BipedalWalkEnv`), the multi-modal run (:mod:`arrl.modes.machine`)
 and the deployment runtime (:class:`~arrl.deploy.controller.DeployController`) all step it. Per
-control step it turns a :class:`~arrl.robot.interface.RobotReading` and the policy's action into
+control step it turns a :class:`~arrl.model.interface.RobotReading` and the policy's action into
 the joint targets of the step (one row per leg-controller tick):
 
     a (clipped to [-1, 1]) -> residual weight x a -> the residual in its form (paper section
@@ -30,9 +30,9 @@ from arrl.controllers.base_controller import (
     as_theta,
 )
 from arrl.modes.progressive import DeploymentSchedule, ProgressiveConfig, RampedGait, Weights
-from arrl.robot.attitude import rpy_rates_scalar
-from arrl.robot.interface import LegCommand
-from arrl.robot.params import RobotParams
+from arrl.model.attitude import rpy_rates_scalar
+from arrl.model.interface import LegCommand
+from arrl.model.params import RobotParams
 
 RESIDUAL_FORMS = ("additive", "integrated")
 N_ACTION = 8  # FR, FL abduction, the four hips, RR, RL knee (the state's joints)

@@ -1,11 +1,11 @@
 """The simulator layer: MuJoCo stepping under the robot's leg-controller law, and state read-out.
 
-A :class:`Simulator` is a :class:`~arrl.robot.interface.Robot`: every controller of the project
+A :class:`Simulator` is a :class:`~arrl.model.interface.Robot`: every controller of the project
 reads it with :meth:`Simulator.read` and commands it with :meth:`Simulator.send`, the real
 robot's leg-controller interface ``(q_des, qd_des, kp, kd, tau_ff)`` per joint, one row of
 ``q_des`` per physics tick. The law ``tau = kp (q_des - q) + kd (qd_des - qd) + tau_ff`` with the
 torque clamp and the 24 V torque-speed curve is evaluated by MuJoCo's actuators at every tick
-(see :mod:`arrl.robot.model`), so stepping many ticks is one C call. Resets (spawning the robot
+(see :mod:`arrl.model.builder`), so stepping many ticks is one C call. Resets (spawning the robot
 in a pose) are the simulator's alone.
 """
 
@@ -16,10 +16,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from arrl.robot.interface import LegCommand, RobotReading, RobotState
-from arrl.robot.model import ModelOptions, build_model
-from arrl.robot.params import HIND_LEGS, JOINT_NAMES, LEG_NAMES, MINI_CHEETAH, RobotParams
-from arrl.robot.attitude import rpy_scalar
+from arrl.model.interface import LegCommand, RobotReading, RobotState
+from arrl.model.builder import ModelOptions, build_model
+from arrl.model.params import HIND_LEGS, JOINT_NAMES, LEG_NAMES, RobotParams
+from arrl.model.attitude import rpy_scalar
+from arrl.robots import DEFAULT_PARAMS
 
 N_JOINTS = len(JOINT_NAMES)
 FALL_GEOM_KINDS = ("abad", "thigh", "knee")  # with the body: their floor contact is a fall
@@ -48,7 +49,7 @@ class Simulator:
         options: timestep, integrator and the default position-mode gains.
     """
 
-    def __init__(self, params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions()):
+    def __init__(self, params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = ModelOptions()):
         if options.timestep <= 0 or options.timestep > 0.002:
             raise ValueError(f"timestep must be in (0, 0.002] s, got {options.timestep}")
         self.params = params
@@ -174,7 +175,7 @@ class Simulator:
         return self._support
 
     def read(self) -> RobotReading:
-        """The state now as a :class:`~arrl.robot.interface.RobotReading`, the full state as its estimate."""
+        """The state now as a :class:`~arrl.model.interface.RobotReading`, the full state as its estimate."""
         state = self.state()
         return RobotReading(state.time, state.rpy, state.omega_world, state.q, state.qd, 0.0, state)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from arrl.robot.attitude import quat_from_matrix
-from arrl.robot.poses import Pose, stance
+from arrl.model.attitude import quat_from_matrix
+from arrl.model.poses import Pose, stance
 from arrl.sim.simulator import Simulator
 
 
@@ -18,7 +18,7 @@ def settle_in_stance(sim: Simulator, pose: str | Pose, rng: np.random.Generator 
     PD on the stance targets. Returns the stance targets (12,), held.
 
     Args:
-        pose: a stance name (:data:`arrl.robot.poses.STANCES`, "quad" too) or a :class:`Pose`.
+        pose: a stance name (:data:`arrl.model.poses.STANCES`, "quad" too) or a :class:`Pose`.
         random_heading: draw the heading from ``rng`` instead, uniform in [-pi, pi), after the joints.
     """
     pose = stance(pose, sim.params) if isinstance(pose, str) else pose

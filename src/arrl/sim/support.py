@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from arrl.robot.params import HIND_LEGS, LEG_NAMES
+from arrl.model.params import HIND_LEGS, LEG_NAMES
 
 _AREA_EPS = 1e-8  # m^2: a hull of less area is taken as a line
 

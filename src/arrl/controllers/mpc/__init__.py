@@ -5,7 +5,7 @@
 - :mod:`~arrl.controllers.mpc.gait`: offset/duration gaits (trot, stand);
 - :mod:`~arrl.controllers.mpc.swing`: Raibert footholds and swing curves;
 - :mod:`~arrl.controllers.mpc.legs`: the four legs' kinematics, vectorised;
-- :mod:`~arrl.controllers.mpc.locomotion`: the controller, on any :class:`~arrl.robot.interface.Robot` with a state estimate.
+- :mod:`~arrl.controllers.mpc.locomotion`: the controller, on any :class:`~arrl.model.interface.Robot` with a state estimate.
 """
 
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig

@@ -1,7 +1,7 @@
 """Kinematics of all four legs at once: foot positions, Jacobians and inverse kinematics.
 
 Vectorised over the legs (arrays of shape (4, 3), :data:`LEG_NAMES` order) so the 500 Hz leg
-control costs a handful of numpy calls per tick. Same geometry as :func:`arrl.robot.kinematics.leg_fk`:
+control costs a handful of numpy calls per tick. Same geometry as :func:`arrl.model.kinematics.leg_fk`:
 a foot is ``abad_joint + Rx(q_abad) (x, y_leg, z)`` with ``(x, z)`` the planar foot of hip and knee.
 """
 
@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from arrl.robot.kinematics import planar_fk, planar_ik
-from arrl.robot.params import LEG_NAMES, MINI_CHEETAH, RobotParams, leg_front, leg_side
+from arrl.model.kinematics import planar_fk, planar_ik
+from arrl.model.params import LEG_NAMES, RobotParams, leg_front, leg_side
+from arrl.robots import DEFAULT_PARAMS
 
 
 class LegKinematics:
     """Body-frame kinematics of the four legs of one robot."""
 
-    def __init__(self, params: RobotParams = MINI_CHEETAH):
+    def __init__(self, params: RobotParams = DEFAULT_PARAMS):
         self.b, self.c = params.thigh_length, params.shank_length
         side = np.array([leg_side(leg) for leg in LEG_NAMES])
         front = np.array([leg_front(leg) for leg in LEG_NAMES])
@@ -40,7 +41,7 @@ class LegKinematics:
         s12, c12 = np.sin(q[:, 1] + q[:, 2]), np.cos(q[:, 1] + q[:, 2])
         ca, sa = np.cos(q[:, 0]), np.sin(q[:, 0])
         pz = -b * c1 - c * c12
-        dx_hip, dx_knee = b * c1 + c * c12, c * c12  # planar Jacobian (arrl.robot.kinematics)
+        dx_hip, dx_knee = b * c1 + c * c12, c * c12  # planar Jacobian (arrl.model.kinematics)
         dz_hip, dz_knee = b * s1 + c * s12, c * s12
         jac = np.empty((4, 3, 3))
         jac[:, 0, 0] = 0.0

@@ -1,11 +1,11 @@
 """Quadruped mode: convex-MPC locomotion on the robot's leg-controller interface (Di Carlo et al. 2018, convex MPC).
 
-It drives any :class:`~arrl.robot.interface.Robot` whose readings carry a full state estimate
+It drives any :class:`~arrl.model.interface.Robot` whose readings carry a full state estimate
 (the simulator, a profiled simulator); its model of the robot (the single rigid body, the legs'
 bias torques where the robot does not report them) is its own, built from ``robot.params``.
 Every leg-controller tick (500 Hz) it advances the gait, and every ``ticks_per_mpc`` ticks it
 re-solves the MPC for the stance forces. Each tick it sends one
-:class:`~arrl.robot.interface.LegCommand`, per leg:
+:class:`~arrl.model.interface.LegCommand`, per leg:
 
 - stance: ``tau_ff = J^T (-R^T f)`` (the foot pushes the ground with -f) plus the legs' own
   gravity torques, and a joint damping ``kd (qd_des - qd)`` about the joint speeds that keep
@@ -36,9 +36,10 @@ from arrl.controllers.mpc.legs import LegKinematics
 from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig, Solution
 from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew, yaw_rotations
 from arrl.controllers.mpc.swing import raibert_footholds, swing_point
-from arrl.robot.interface import LegCommand, Robot, RobotState
-from arrl.robot.model import build_model
-from arrl.robot.poses import quadruped_stance
+from arrl.model.interface import LegCommand, Robot, RobotState
+from arrl.model.builder import build_model
+from arrl.model.poses import quadruped_stance
+from arrl.robots import definition_of
 
 N_LEGS = 4
 
@@ -90,17 +91,18 @@ class LocomotionConfig:
 
 
 class ConvexMPCLocomotion:
-    """Trot or stand on a :class:`~arrl.robot.interface.Robot` under convex MPC; the robot must be
+    """Trot or stand on a :class:`~arrl.model.interface.Robot` under convex MPC; the robot must be
     on its four feet.
 
     Args:
         robot: the robot, in (or near) the quadruped stance; its readings must carry an estimate.
-        config: controller options.
+        config: controller options; None: the robot's (``arrl/robots/<name>/robot.py``).
         gait: the gait it moves in (a name of :data:`~arrl.controllers.mpc.gait.GAITS`, or a Gait);
             :meth:`set_gait` changes it, in motion too.
     """
 
-    def __init__(self, robot: Robot, config: LocomotionConfig = LocomotionConfig(), gait: Gait | str = TROT):
+    def __init__(self, robot: Robot, config: LocomotionConfig | None = None, gait: Gait | str = TROT):
+        config = config or definition_of(robot.params).locomotion
         self.robot, self.config = robot, config
         self.dt = robot.dt
         stance = quadruped_stance(robot.params)

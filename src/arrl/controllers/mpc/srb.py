@@ -8,7 +8,7 @@ reaction forces ``f_i`` at the feet ``r_i`` (relative to the CoM). Its state is
 
 Linearised about the yaw (paper eq. 16-17): ``Theta_dot = Rz(psi)^T omega`` and
 ``I_world = Rz(psi) I_body Rz(psi)^T``, exact for a level body. The project's own rpy (Y-Z-X,
-pitch nose-up, :mod:`arrl.robot.attitude`) serves the bipedal torso; this model keeps the usual
+pitch nose-up, :mod:`arrl.model.attitude`) serves the bipedal torso; this model keeps the usual
 Z-Y-X angles internally and converts from the body-to-world rotation here.
 """
 
@@ -20,7 +20,7 @@ from functools import cached_property
 import mujoco
 import numpy as np
 
-from arrl.robot.params import LEG_NAMES, leg_front, leg_side
+from arrl.model.params import LEG_NAMES, leg_front, leg_side
 
 GRAVITY = 9.81
 N_STATE = 12  # roll, pitch, yaw, x, y, z, wx, wy, wz, vx, vy, vz

@@ -230,9 +230,21 @@ def _block(table, where: str) -> GridBlock:
 
 
 def load_spec(source: str, preset: str | None = None, steps: int | None = None,
-              seeds: int | None = None, cpus_per_trial: int | None = None) -> SweepSpec:
+              seeds: int | None = None, cpus_per_trial: int | None = None, robot: str | None = None) -> SweepSpec:
     """``"paper"`` (the paper's grid) or a TOML file; the keyword arguments (the command line's
-    flags) replace the file's values when given."""
+    flags) replace the file's values when given (``robot``: every trial's, the overrides' ``robot``,
+    which it must not contradict)."""
+    spec = _load_spec(source, preset, steps, seeds, cpus_per_trial)
+    if robot is None:
+        return spec
+    from arrl.robots import same_robot
+
+    if "robot" in spec.overrides and not same_robot(spec.overrides["robot"], robot):
+        raise ValueError(f"{source}: overrides.robot {spec.overrides['robot']!r} contradicts robot {robot!r}")
+    return dataclasses.replace(spec, overrides={**spec.overrides, "robot": robot})
+
+
+def _load_spec(source: str, preset, steps, seeds, cpus_per_trial) -> SweepSpec:
     if source == "paper":
         table: dict = {}
     else:

@@ -3,7 +3,7 @@
 Section IV-D deploys each method's best policy on the real robot, first directly (Table I), then
 with the progressive strategy of section III-E (Table II); each cell is the return with the walking
 distance in parentheses, bold where the distance exceeds 1 m, averaged over the trials. Here
-"the real robot" is a profile of ``arrl/robots/profiles.toml`` that no trial trained on (for
+"the real robot" is a profile of ``arrl/sim/profiles.toml`` that no trial trained on (for
 example ``real_robot``): every trial's best policy runs ``episodes`` fresh episodes on it through
 ``evaluate_run``, and the paper's numbers stand beside ours.
 """

@@ -26,7 +26,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from arrl.robot.params import JOINT_NAMES
+from arrl.model.params import JOINT_NAMES
 
 DEFAULT_FILE = Path(__file__).with_name("profiles.toml")
 N_JOINTS = len(JOINT_NAMES)

@@ -1,10 +1,13 @@
-"""The one typed parameter set of the robot (values from MIT Cheetah-Software's MiniCheetah.h).
+"""The types of a robot's parameter set: what every robot's folder fills in (docs/robots.md).
 
-Every number of the MuJoCo model comes from here; the MJCF is generated from it
-(:mod:`arrl.robot.model`) and a perturbed robot is a :func:`dataclasses.replace` of it.
-Values are MIT Cheetah-Software ``MiniCheetah.h`` unless a comment says otherwise.
-Lengths in m, masses in kg, inertias in kg m^2 about the link's CoM, angles in rad.
-Link values are given for the LEFT side; the right side is mirrored in y (``mirror_y``).
+Every number of the MuJoCo model comes from one :class:`RobotParams`; the MJCF is generated from
+it (:mod:`arrl.model.builder`) and a perturbed robot is a :func:`dataclasses.replace` of it. The
+values live in the robots' folders (``arrl/robots/<name>/params.py``), each beside its source;
+nothing here is one robot's number. Conventions (MIT Cheetah-Software's): body x forward, y left,
+z up; abad about +x, hip and knee about -y; zero with the leg straight down; legs in
+:data:`LEG_NAMES` order. Lengths in m, masses in kg, inertias in kg m^2 about the link's CoM,
+angles in rad. Link values are given for the LEFT side; the right side is mirrored in y
+(``mirror_y``).
 """
 
 from __future__ import annotations
@@ -45,7 +48,8 @@ class RigidPart:
         return RigidPart(self.mass, com, tuple(map(tuple, inertia)))
 
 
-def _e6(rows) -> tuple[tuple[float, float, float], ...]:
+def e6(rows) -> tuple[tuple[float, float, float], ...]:
+    """An inertia given in units of 1e-6 kg m^2 (as MiniCheetah.h writes them), in kg m^2."""
     return tuple(tuple(v * 1e-6 for v in row) for row in rows)
 
 
@@ -55,12 +59,12 @@ class MotorParams:
 
     gear_ratio: float
     torque_limit: float  # N m at the joint; the robot's leg controller clamps here
-    rotor_mass: float = 0.055  # MiniCheetah.h rotor mass
-    rotor_inertia_spin: float = 63e-6  # rotor inertia about its spin axis (MiniCheetah.h)
-    rotor_inertia_transverse: float = 33e-6  # about the other two axes (MiniCheetah.h)
-    kt: float = 0.05  # motor torque constant, N m / A (Cheetah-Software actuator model)
-    resistance: float = 0.173  # winding resistance, ohm (Cheetah-Software actuator model)
-    battery_voltage: float = 24.0  # V; bounds the motor voltage, hence the torque-speed curve
+    rotor_mass: float  # kg, carried by the link the motor sits on
+    rotor_inertia_spin: float  # kg m^2, rotor inertia about its spin axis
+    rotor_inertia_transverse: float  # kg m^2, about the other two axes
+    kt: float  # motor torque constant, N m / A
+    resistance: float  # winding resistance, ohm
+    battery_voltage: float  # V; bounds the motor voltage, hence the torque-speed curve
 
     @property
     def armature(self) -> float:
@@ -92,11 +96,21 @@ class StickParams:
     projecting forward in the leg's sagittal plane from the shank axis (one-sided).
     """
 
-    length: float = 0.152  # along the forward normal of the shank, from the shank axis
-    width: float = 0.02  # lateral (y)
-    thickness: float = 0.01  # along the shank
-    offset_below_knee: float = 0.1075  # gives the original's gamma = 0.9721 rad
-    mass: float = 0.03  # not published; a 3D-printed bar of this size, our estimate
+    length: float  # along the forward normal of the shank, from the shank axis
+    width: float  # lateral (y)
+    thickness: float  # along the shank
+    offset_below_knee: float  # sets gamma, the shank's angle to the floor on toe and stick
+    mass: float
+
+
+@dataclass(frozen=True)
+class StanceParams:
+    """The robot's two stances (:mod:`arrl.model.poses`): the legs that hold each one."""
+
+    quadruped_leg: tuple[float, float, float]  # (abad, hip, knee) of every leg on four feet
+    biped_knee: float  # hind knee of the bipedal stance; its hip follows from eq. 1
+    biped_front_leg: tuple[float, float, float]  # (abad, hip, knee) of the raised front legs
+    k: float  # CoM fraction along the torso that centres it over the equivalent foot (eq. 1)
 
 
 @dataclass(frozen=True)
@@ -134,33 +148,35 @@ class HardwareMap:
 class RobotParams:
     """Everything that defines the quadruped with its sticks. Left-side link values."""
 
-    name: str = "mini_cheetah"
-    body: RigidPart = RigidPart(3.3, (0.0, 0.0, 0.0), ((0.011253, 0, 0), (0, 0.036203, 0), (0, 0, 0.042673)))
-    body_size: tuple[float, float, float] = (0.38, 0.098, 0.10)  # full box extents x, y, z
-    abad_location: tuple[float, float, float] = (0.19, 0.049, 0.0)  # front-left abad joint in the body
-    abad_link: RigidPart = RigidPart(0.54, (0.0, 0.036, 0.0), _e6(((381, 58, 0.45), (58, 560, 0.95), (0.45, 0.95, 444))))
-    hip_offset: float = 0.062  # hip joint at (0, +-0.062, 0) from the abad joint
-    thigh: RigidPart = RigidPart(0.634, (0.0, 0.016, -0.02), _e6(((1983, 245, 13), (245, 2103, 1.5), (13, 1.5, 408))))
-    thigh_length: float = 0.209  # hip to knee, along -z of the thigh
-    shank: RigidPart = RigidPart(0.064, (0.0, 0.0, -0.061), _e6(((245, 0, 0), (0, 248, 0), (0, 0, 6))))
-    shank_length: float = 0.195  # knee to foot centre, along -z of the shank
-    foot_y_offset: float = 0.004  # foot centre at (0, +-0.004, -0.195) from the knee
-    foot_radius: float = 0.0175  # MIT Cheetah-Software: 0.015-0.0175
-    foot_mass: float = 0.01  # "small mass"; our estimate of the rubber foot
-    knee_radius: float = 0.02  # collision sphere at the knee: its floor contact is a fall
-    abad_motor: MotorParams = MotorParams(gear_ratio=6.0, torque_limit=18.0)
-    hip_motor: MotorParams = MotorParams(gear_ratio=6.0, torque_limit=18.0)
-    knee_motor: MotorParams = MotorParams(gear_ratio=9.33, torque_limit=26.0)
-    # hard joint limits (MIT Cheetah-Software)
-    abad_range: tuple[float, float] = (-1.6, 1.6)
-    hip_range: tuple[float, float] = (-2.6, 2.6)
-    knee_range: tuple[float, float] = (-2.6, 2.6)
+    name: str  # the robot's folder under arrl/robots/ (``--robot NAME``)
+    body: RigidPart
+    body_size: tuple[float, float, float]  # full box extents x, y, z (collision)
+    abad_location: tuple[float, float, float]  # front-left abad joint in the body
+    abad_link: RigidPart
+    hip_offset: float  # hip joint at (0, +-hip_offset, 0) from the abad joint
+    thigh: RigidPart
+    thigh_length: float  # hip to knee, along -z of the thigh
+    shank: RigidPart
+    shank_length: float  # knee to foot centre, along -z of the shank
+    foot_y_offset: float  # foot centre at (0, +-foot_y_offset, -shank_length) from the knee
+    foot_radius: float
+    foot_mass: float
+    knee_radius: float  # collision sphere at the knee: its floor contact is a fall
+    abad_motor: MotorParams
+    hip_motor: MotorParams
+    knee_motor: MotorParams
+    abad_range: tuple[float, float]  # hard joint limits
+    hip_range: tuple[float, float]
+    knee_range: tuple[float, float]
+    stick: StickParams
+    stance: StanceParams
     joint_damping: float = 0.0  # passive viscous damping, N m s/rad (a sim-to-real axis)
     joint_friction: float = 0.0  # dry friction loss, N m (a sim-to-real axis)
-    stick: StickParams = StickParams()
     sticks_on: tuple[str, ...] = HIND_LEGS
-    ground_friction: float = 1.0  # measured: the tuned gaits fall at 0.5-0.6, fine at 0.8-1.0
+    ground_friction: float = 1.0  # the floor's sliding friction with the robot's feet
     hardware: HardwareMap = HardwareMap()  # the model's joints on the robot's leg controller
+    # the hind abad link, where it is not the front one mirrored in y (None: the front one's)
+    hind_abad_link: RigidPart | None = None
 
     def motor(self, kind: str) -> MotorParams:
         return {"abad": self.abad_motor, "hip": self.hip_motor, "knee": self.knee_motor}[kind]
@@ -184,9 +200,9 @@ class RobotParams:
 
     def mass_sum(self) -> float:
         """Sum of every part's mass: the number the compiled model must reproduce."""
-        per_leg = self.abad_link.mass + self.thigh.mass + self.shank.mass + self.foot_mass
+        per_leg = self.thigh.mass + self.shank.mass + self.foot_mass
+        hind_abad = self.hind_abad_link or self.abad_link
         rotors = sum(m.rotor_mass for m in self.motors)
-        return self.body.mass + 4 * per_leg + rotors + len(self.sticks_on) * self.stick.mass
+        return self.body.mass + 4 * per_leg + 2 * (self.abad_link.mass + hind_abad.mass) + rotors \
+            + len(self.sticks_on) * self.stick.mass
 
-
-MINI_CHEETAH = RobotParams()

@@ -18,17 +18,17 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from arrl.robot.kinematics import StandingGeometry, max_leg_length
-from arrl.robot.params import (
+from arrl.model.kinematics import StandingGeometry, max_leg_length
+from arrl.model.params import (
     JOINT_KINDS,
     JOINT_NAMES,
     LEG_NAMES,
-    MINI_CHEETAH,
     RigidPart,
     RobotParams,
     leg_front,
     leg_side,
 )
+from arrl.robots import DEFAULT_PARAMS
 
 # Collision groups: robot geoms collide with the floor but not with each other.
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 2, 1
@@ -101,7 +101,7 @@ def _add_textures(spec: mujoco.MjSpec) -> None:
     )
 
 
-def build_spec(params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions()) -> mujoco.MjSpec:
+def build_spec(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = ModelOptions()) -> mujoco.MjSpec:
     """The robot on a flat floor as an editable ``MjSpec``."""
     spec = mujoco.MjSpec()
     spec.modelname = params.name
@@ -168,8 +168,9 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
     leg_rgba = [0.75, 0.2, 0.15, 1] if leg_front(leg) > 0 else [0.2, 0.35, 0.75, 1]
 
     abad = trunk.add_body(name=f"{leg}_abad_link", pos=list(abad_pos))
+    abad_link = params.hind_abad_link if leg_front(leg) < 0 and params.hind_abad_link else params.abad_link
     # the hip rotor rides on the abad link at the hip joint, spinning about y
-    _set_inertial(abad, composite([_side(params.abad_link, side), _rotor(params.hip_motor, hip_pos, 1)]))
+    _set_inertial(abad, composite([_side(abad_link, side), _rotor(params.hip_motor, hip_pos, 1)]))
     _collision_geom(abad, name=f"{leg}_abad", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.035, 0.02, 0],
                     pos=[0, side * 0.03, 0], quat=[0.7071068, 0.7071068, 0, 0], rgba=[0.3, 0.3, 0.3, 1])
 
@@ -212,7 +213,7 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
         )
 
 
-def build_model(params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions()) -> mujoco.MjModel:
+def build_model(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = ModelOptions()) -> mujoco.MjModel:
     """Compiled model; joints and PD actuators in :data:`JOINT_NAMES` order."""
     model = build_spec(params, options).compile()
     names = [model.joint(i).name for i in range(1, model.njnt)]
@@ -220,7 +221,7 @@ def build_model(params: RobotParams = MINI_CHEETAH, options: ModelOptions = Mode
     return model
 
 
-def model_summary(params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions()) -> dict:
+def model_summary(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = ModelOptions()) -> dict:
     """What ``arrl model`` prints: masses, joints, limits, stick and standing geometry."""
     model = build_model(params, options)
     geometry = StandingGeometry.from_params(params)

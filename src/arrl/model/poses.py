@@ -6,14 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arrl.robot.kinematics import StandingGeometry, leg_fk, standing_hip, standing_pitch
-from arrl.robot.params import LEG_NAMES, MINI_CHEETAH, RobotParams
-from arrl.robot.attitude import matrix_from_rpy, quat_from_matrix
-
-QUADRUPED_STANCE_LEG = (0.0, -0.8, 1.6)  # abad, hip, knee (holds 10 s at 0.29 m, tests/test_stance.py)
-BIPED_KNEE = -1.0  # the bipedal stance from the standing equation with knee -1 rad
-BIPED_FRONT_LEG = (0.0, -np.pi / 2, 0.998)  # the original: front legs at the end of the stand-up
-DEFAULT_K = 0.51  # CoM fraction along the torso that centres it over the equivalent foot (docs/model.md)
+from arrl.model.kinematics import StandingGeometry, leg_fk, standing_hip, standing_pitch
+from arrl.model.params import LEG_NAMES, RobotParams
+from arrl.model.attitude import matrix_from_rpy, quat_from_matrix
+from arrl.robots import DEFAULT_PARAMS
 
 
 @dataclass(frozen=True)
@@ -34,22 +30,27 @@ def _on_floor(q: np.ndarray, pitch: float, support_legs, params: RobotParams) ->
     return Pose(q=q, base_pos=base, base_quat=quat_from_matrix(rot), pitch=float(pitch))
 
 
-def quadruped_stance(params: RobotParams = MINI_CHEETAH, leg=QUADRUPED_STANCE_LEG) -> Pose:
-    """All four feet on the floor, torso level."""
+def quadruped_stance(params: RobotParams = DEFAULT_PARAMS, leg=None) -> Pose:
+    """All four feet on the floor, torso level; ``leg`` None: the robot's stance leg."""
+    leg = params.stance.quadruped_leg if leg is None else leg
     return _on_floor(np.tile(np.asarray(leg, float), 4), 0.0, LEG_NAMES, params)
 
 
-def biped_hind_leg(k: float = DEFAULT_K, knee: float = BIPED_KNEE, params: RobotParams = MINI_CHEETAH):
-    """(hip, knee, torso pitch) of the bipedal stance by the standing equation (eq. 1)."""
+def biped_hind_leg(k: float | None = None, knee: float | None = None, params: RobotParams = DEFAULT_PARAMS):
+    """(hip, knee, torso pitch) of the bipedal stance by the standing equation (eq. 1); ``k`` and
+    ``knee`` None: the robot's stance's."""
+    k = params.stance.k if k is None else k
+    knee = params.stance.biped_knee if knee is None else knee
     geometry = StandingGeometry.from_params(params)
     hip = float(standing_hip(knee, k, geometry))
     return hip, knee, float(standing_pitch(hip, knee, geometry))
 
 
-def biped_stance(k: float = DEFAULT_K, knee: float = BIPED_KNEE, params: RobotParams = MINI_CHEETAH) -> Pose:
+def biped_stance(k: float | None = None, knee: float | None = None, params: RobotParams = DEFAULT_PARAMS) -> Pose:
     """Standing on the hind toes and sticks, torso pitched up, front legs raised."""
     hip, knee, pitch = biped_hind_leg(k, knee, params)
-    q = np.concatenate([BIPED_FRONT_LEG, BIPED_FRONT_LEG, (0.0, hip, knee), (0.0, hip, knee)])
+    front = params.stance.biped_front_leg
+    q = np.concatenate([front, front, (0.0, hip, knee), (0.0, hip, knee)])
     return _on_floor(q.astype(float), pitch, ("RR", "RL"), params)
 
 
@@ -57,7 +58,7 @@ STANCES = {"quadruped": quadruped_stance, "biped": biped_stance}  # the stances 
 STANCE_ALIASES = {"quad": "quadruped"}  # older spellings, still accepted
 
 
-def stance(name: str, params: RobotParams = MINI_CHEETAH) -> Pose:
+def stance(name: str, params: RobotParams = DEFAULT_PARAMS) -> Pose:
     """The stance called ``name`` (a key of :data:`STANCES`, or an alias) for the robot ``params``."""
     key = STANCE_ALIASES.get(name, name)
     if key not in STANCES:

@@ -1,7 +1,7 @@
 """The simulator as a controller meets it: physics plus a reality-gap profile in between.
 
 A :class:`SimRobot` holds a :class:`~arrl.sim.simulator.Simulator` and one episode's
-:class:`~arrl.robots.profiles.ProfileDraw`. The draw's physical axes (masses, CoM, damping,
+:class:`~arrl.sim.profiles.ProfileDraw`. The draw's physical axes (masses, CoM, damping,
 dry friction, torque limits, ground friction and softness) are written into the compiled model;
 its gain mismatch scales the PD gains the leg controller really applies; its sensor axes act
 on everything that reads the robot:
@@ -17,7 +17,7 @@ on everything that reads the robot:
 
 The base controller's PD and gait and the policy therefore see the same corrupted state, as
 on the real robot (paper section III-E). Rewards and falls are judged on :meth:`true_state`.
-A :class:`SimRobot` is a :class:`~arrl.robot.interface.Robot` (:meth:`read`, :meth:`send`), so
+A :class:`SimRobot` is a :class:`~arrl.model.interface.Robot` (:meth:`read`, :meth:`send`), so
 every controller drives it as it drives the plain simulator or the LCM bridge.
 """
 
@@ -28,11 +28,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from arrl.robot.interface import LegCommand, RobotReading, RobotState
-from arrl.robot.model import ModelOptions
-from arrl.robot.params import MINI_CHEETAH, RobotParams
-from arrl.robots.profiles import PUSH_SECONDS, ModelPerturber, Profile, ProfileDraw, get_profile
+from arrl.model.interface import LegCommand, RobotReading, RobotState
+from arrl.model.builder import ModelOptions
+from arrl.model.params import RobotParams
+from arrl.sim.profiles import PUSH_SECONDS, ModelPerturber, Profile, ProfileDraw, get_profile
 from arrl.sim.simulator import Simulator
+from arrl.robots import DEFAULT_PARAMS
 
 
 class SimRobot:
@@ -42,13 +43,13 @@ class SimRobot:
         params: the robot's parameter set.
         options: timestep, integrator and the default position-mode gains.
         profile: a :class:`Profile` or its name (``"nominal"``, ``"randomised:0.1"``, a fixed
-            evaluation profile of ``arrl/robots/profiles.toml``).
+            evaluation profile of ``arrl/sim/profiles.toml``).
 
     Call :meth:`new_episode` before each episode: it draws the profile (nothing is drawn for
     the nominal profile, so its episodes consume no randomness) and applies it.
     """
 
-    def __init__(self, params: RobotParams = MINI_CHEETAH, options: ModelOptions = ModelOptions(),
+    def __init__(self, params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = ModelOptions(),
                  profile: Profile | str = "nominal"):
         self.sim = Simulator(params, options)
         self.profile = get_profile(profile) if isinstance(profile, str) else profile

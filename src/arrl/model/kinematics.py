@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arrl.robot.params import MINI_CHEETAH, RobotParams, leg_front, leg_side
+from arrl.model.params import RobotParams, leg_front, leg_side
+from arrl.robots import DEFAULT_PARAMS
 
 
 def planar_fk(q_hip, q_knee, b: float, c: float) -> np.ndarray:
@@ -55,7 +56,7 @@ def planar_jacobian(q_hip, q_knee, b: float, c: float) -> np.ndarray:
     return jac
 
 
-def leg_fk(leg: str, q, params: RobotParams = MINI_CHEETAH) -> np.ndarray:
+def leg_fk(leg: str, q, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:
     """Foot centre in the body frame for one leg; ``q`` is (..., 3) = (abad, hip, knee)."""
     q = np.asarray(q, float)
     side = leg_side(leg)
@@ -70,7 +71,7 @@ def leg_fk(leg: str, q, params: RobotParams = MINI_CHEETAH) -> np.ndarray:
     return foot
 
 
-def max_leg_length(params: RobotParams = MINI_CHEETAH) -> float:
+def max_leg_length(params: RobotParams = DEFAULT_PARAMS) -> float:
     """Abad joint to foot centre with the leg straight, from :func:`leg_fk` (0.409 m)."""
     foot = leg_fk("FL", np.zeros(3), params)
     return float(np.linalg.norm(foot - np.asarray(params.abad_location)))
@@ -92,7 +93,7 @@ class StandingGeometry:
     l: float
 
     @classmethod
-    def from_params(cls, params: RobotParams = MINI_CHEETAH) -> "StandingGeometry":
+    def from_params(cls, params: RobotParams = DEFAULT_PARAMS) -> "StandingGeometry":
         stick = params.stick
         r = params.foot_radius
         # From the foot centre, the lower edge of the stick tip lies `along` up the shank

@@ -10,7 +10,7 @@ robot's leg controller holds it).
 Convex MPC, both transitions, the bipedal walking controller and its graceful stop
 (:mod:`arrl.modes`) all run on this interface alone, so the mode machine that switches between
 them (:mod:`arrl.modes.machine`) runs the same on :class:`~arrl.sim.simulator.Simulator`, on the
-profiled :class:`~arrl.robots.sim_robot.SimRobot` and over LCM (:mod:`arrl.deploy.lcm_bridge`).
+profiled :class:`~arrl.sim.sim_robot.SimRobot` and over LCM (:mod:`arrl.deploy.lcm_bridge`).
 
 :class:`CommandLimits` clips a command before it is sent: q_des into the hard joint ranges, and
 into the band where the PD torque at the measured state stays within the torque limits;
@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 if TYPE_CHECKING:  # the interface itself needs neither MuJoCo nor the simulator
-    from arrl.robot.params import RobotParams
+    from arrl.model.params import RobotParams
 
 N_JOINTS = 12
 
@@ -42,7 +42,7 @@ class RobotState:
     base_pos: np.ndarray  # torso centre (3,)
     base_quat: np.ndarray  # (w, x, y, z)
     base_rot: np.ndarray  # (3, 3) body-to-world
-    rpy: np.ndarray  # (roll, pitch, yaw), Y-Z-X, pitch nose-up positive (arrl.robot.attitude)
+    rpy: np.ndarray  # (roll, pitch, yaw), Y-Z-X, pitch nose-up positive (arrl.model.attitude)
     base_vel: np.ndarray  # linear velocity of the torso centre (3,)
     omega_world: np.ndarray  # angular velocity (3,)
     omega_body: np.ndarray  # angular velocity in the body frame (3,)
@@ -78,7 +78,7 @@ class RobotState:
 @dataclass
 class RobotReading:
     """What the robot's sensors say, at one instant (world frame; the project's Y-Z-X attitude,
-    pitch nose-up positive: :mod:`arrl.robot.attitude`)."""
+    pitch nose-up positive: :mod:`arrl.model.attitude`)."""
 
     time: float  # s, the robot's clock
     rpy: np.ndarray  # (3,) roll, pitch, yaw, rad
