@@ -174,7 +174,7 @@ def walk_controller(config: BipedalWalkConfig, theta=None, progressive=None, sto
     return WalkController(
         gait, as_theta(theta, config.gait, config.gait_ranges), ResidualConfig.of(config, config.effective_residual_scale),
         config.controller_config, config.robot_params, dt, max(1, int(round(config.policy_dt / dt))),
-        config.model_options.default_kp, config.model_options.default_kd, -high, high, config.observe_gait_state,
+        *config.model_options.gains(config.robot_params), -high, high, config.observe_gait_state,
         progressive, stop_seconds, base_controller=config.base_controller, theta_ranges=config.gait_ranges)
 
 
@@ -299,7 +299,7 @@ class BipedalWalkEnv(gym.Env):
     def _spawn_in_stance(self, settle: int | None = None) -> dict:
         pose = self._pose
         # gains first: the reset holds the stance with the current gains (and a latency queue starts from that hold)
-        self.robot.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+        self.robot.set_gains(*self.config.model_options.gains(self.config.robot_params))
         self.sim.reset(pose.q, pose.base_pos, pose.base_quat)
         lo, hi = self.config.settle_ticks
         settle = int(self.np_random.integers(lo, hi + 1)) if settle is None else int(settle)
@@ -314,7 +314,7 @@ class BipedalWalkEnv(gym.Env):
         from arrl.modes.transition import stand_up
 
         result = stand_up(self.sim, rng=self.np_random)
-        self.robot.set_gains(self.config.model_options.default_kp, self.config.model_options.default_kd)
+        self.robot.set_gains(*self.config.model_options.gains(self.config.robot_params))
         self.sim.command(result.final_targets)
         return {"transition_success": result.success, "transition_duration": result.duration}
 

@@ -84,7 +84,7 @@ def deploy_spec(config, env, run: Path | str) -> DeploySpec:
         observation_names=tuple(names), observation_low=tuple(map(float, space.low)),
         observation_high=tuple(map(float, space.high)), action_dim=int(env.action_space.shape[0]),
         policy_dt=env.ticks_per_step * env.sim.dt, physics_dt=env.sim.dt,
-        kp=float(c.model_options.default_kp), kd=float(c.model_options.default_kd),
+        kp=c.model_options.gains(params)[0], kd=c.model_options.gains(params)[1],
         joint_limits=tuple(map(tuple, params.joint_ranges.tolist())), torque_limits=tuple(params.torque_limits.tolist()),
         robot=c.robot, controller=asdict(c.controller_config), pitch_limit=c.pitch_limit,
         trained_profile=config.profile, eval_profile=config.eval_profile,

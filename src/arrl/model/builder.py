@@ -43,8 +43,14 @@ class ModelOptions:
 
     timestep: float = 0.002  # s; the original's 2 ms tick, or finer
     integrator: str = "implicitfast"  # implicit in the PD damping: stable at kd of a few N m s/rad
-    default_kp: float = 80.0  # N m/rad, position-mode default (the original code)
-    default_kd: float = 1.0  # N m s/rad
+    default_kp: float | None = None  # N m/rad, position-mode default; None: the robot's (params.position_kp)
+    default_kd: float | None = None  # N m s/rad; None: the robot's (params.position_kd)
+
+    def gains(self, params: RobotParams) -> tuple[float, float]:
+        """(kp, kd) of position mode on the robot ``params``: these options', else the robot's."""
+        kp = params.position_kp if self.default_kp is None else self.default_kp
+        kd = params.position_kd if self.default_kd is None else self.default_kd
+        return float(kp), float(kd)
 
 
 def _box_inertia(mass: float, size) -> np.ndarray:
@@ -129,7 +135,8 @@ def build_spec(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = Mod
     ax, ay, az = params.abad_location
     abad_joints = [(leg_front(leg) * ax, leg_side(leg) * ay, az) for leg in LEG_NAMES]
     # abad rotors sit on the body at the abad joints, spinning about x
-    _set_inertial(trunk, composite([params.body] + [_rotor(params.abad_motor, p, 0) for p in abad_joints]))
+    rotors = [] if params.rotors_in_links else [_rotor(params.abad_motor, p, 0) for p in abad_joints]
+    _set_inertial(trunk, composite([params.body] + rotors))
     _collision_geom(trunk, name="body", type=mujoco.mjtGeom.mjGEOM_BOX,
                     size=[s / 2 for s in params.body_size], rgba=[0.25, 0.27, 0.3, 1])
     trunk.add_site(name="imu", pos=[0, 0, 0], size=[0.01] * 3)
@@ -144,12 +151,13 @@ def build_spec(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = Mod
 
 def _add_actuators(spec: mujoco.MjSpec, params: RobotParams, options: ModelOptions) -> None:
     """The PD actuators first (ctrl index = joint index), then the back-EMF ones."""
+    kp, kd = options.gains(params)
     for name, motor in zip(JOINT_NAMES, params.motors):
         spec.add_actuator(
             name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
             gaintype=mujoco.mjtGain.mjGAIN_FIXED, gainprm=[1.0] + [0.0] * 9,
             biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-            biasprm=[0.0, -options.default_kp, -(options.default_kd - motor.back_emf_damping)] + [0.0] * 7,
+            biasprm=[0.0, -kp, -(kd - motor.back_emf_damping)] + [0.0] * 7,
             forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE, forcerange=[-motor.stall_torque, motor.stall_torque],
         )
     for name, motor in zip(JOINT_NAMES, params.motors):
@@ -170,13 +178,15 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
     abad = trunk.add_body(name=f"{leg}_abad_link", pos=list(abad_pos))
     abad_link = params.hind_abad_link if leg_front(leg) < 0 and params.hind_abad_link else params.abad_link
     # the hip rotor rides on the abad link at the hip joint, spinning about y
-    _set_inertial(abad, composite([_side(abad_link, side), _rotor(params.hip_motor, hip_pos, 1)]))
+    hip_rotor = [] if params.rotors_in_links else [_rotor(params.hip_motor, hip_pos, 1)]
+    _set_inertial(abad, composite([_side(abad_link, side)] + hip_rotor))
     _collision_geom(abad, name=f"{leg}_abad", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.035, 0.02, 0],
                     pos=[0, side * 0.03, 0], quat=[0.7071068, 0.7071068, 0, 0], rgba=[0.3, 0.3, 0.3, 1])
 
     thigh = abad.add_body(name=f"{leg}_thigh", pos=list(hip_pos))
     # the knee rotor is coaxial with the hip and moves with the thigh
-    _set_inertial(thigh, composite([_side(params.thigh, side), _rotor(params.knee_motor, (0, 0, 0), 1)]))
+    knee_rotor = [] if params.rotors_in_links else [_rotor(params.knee_motor, (0, 0, 0), 1)]
+    _set_inertial(thigh, composite([_side(params.thigh, side)] + knee_rotor))
     _collision_geom(thigh, name=f"{leg}_thigh", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[THIGH_RADIUS, 0, 0],
                     fromto=[0, 0, 0, 0, 0, -b], rgba=leg_rgba)
     _collision_geom(thigh, name=f"{leg}_knee", type=mujoco.mjtGeom.mjGEOM_SPHERE,
@@ -187,12 +197,12 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
     if leg in params.sticks_on:
         stick = params.stick
         size = (stick.length, stick.width, stick.thickness)
-        centre = (stick.length / 2, side * params.foot_y_offset, -stick.offset_below_knee)
+        centre = (stick.direction * stick.length / 2, side * params.foot_y_offset, -stick.offset_below_knee)
         parts.append(RigidPart(stick.mass, centre, tuple(map(tuple, _box_inertia(stick.mass, size)))))
         _collision_geom(shank, name=f"{leg}_stick", type=mujoco.mjtGeom.mjGEOM_BOX,
                         size=[s / 2 for s in size], pos=list(centre), rgba=[0.95, 0.75, 0.1, 1])
         shank.add_site(name=f"{leg}_stick_tip", size=[0.005] * 3,
-                       pos=[stick.length, centre[1], centre[2] - stick.thickness / 2])
+                       pos=[stick.direction * stick.length, centre[1], centre[2] - stick.thickness / 2])
     _set_inertial(shank, composite(parts))
     _collision_geom(shank, name=f"{leg}_shank", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[SHANK_RADIUS, 0, 0],
                     fromto=[0, foot_pos[1], 0, 0, foot_pos[1], -c + r], rgba=leg_rgba)
@@ -243,6 +253,7 @@ def model_summary(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = 
             "thickness": stick.thickness,
             "offset_below_knee": stick.offset_below_knee,
             "mass": stick.mass,
+            "direction": stick.direction,
         },
         "gamma": geometry.gamma,
         "a": geometry.a,

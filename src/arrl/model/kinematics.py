@@ -83,7 +83,9 @@ class StandingGeometry:
 
     a: torso length, hind to front hip; b: thigh; c: shank (knee to foot centre);
     gamma: angle between shank and ground when toe and stick tip both touch it;
-    l: length of the equivalent foot on the ground, toe contact to stick-tip contact.
+    l: length of the equivalent foot on the ground, toe contact to stick-tip contact;
+    direction: +1 where the stick projects forward (the foot runs ahead of the toe, the knee on
+    the negative branch), -1 backward (the foot runs behind the toe, the knee on the positive one).
     """
 
     a: float
@@ -91,6 +93,7 @@ class StandingGeometry:
     c: float
     gamma: float
     l: float
+    direction: float = 1.0
 
     @classmethod
     def from_params(cls, params: RobotParams = DEFAULT_PARAMS) -> "StandingGeometry":
@@ -108,7 +111,16 @@ class StandingGeometry:
             c=params.shank_length,
             gamma=float(gamma),
             l=float(np.sqrt(d * d - r * r)),
+            direction=stick.direction,
         )
+
+
+def shank_lean(geometry: StandingGeometry) -> float:
+    """World angle of the hind shank (knee to toe, from straight down, toe-forward positive) on its
+    equivalent foot: the toe behind the knee for a forward stick, ahead of it for a backward one."""
+    if geometry.direction > 0:
+        return geometry.gamma - np.pi / 2
+    return np.pi / 2 - geometry.gamma
 
 
 def standing_hip(knee, k, geometry: StandingGeometry):
@@ -117,15 +129,25 @@ def standing_hip(knee, k, geometry: StandingGeometry):
     alpha1 = -pi/2 - alpha2 + gamma - acos((l/2 - b cos(alpha2 - gamma) - c cos gamma) / (k a)),
     with alpha2 the knee angle and k the CoM position along the torso (fraction of a from
     the hind hip). Raises ValueError where the CoM cannot reach the foot centre.
+
+    With a backward stick (``geometry.direction`` -1, knee > 0) the foot runs from the toe back to
+    the stick tip, the shank leans toe-forward at pi/2 - gamma, and the same balance of the hind hip
+    over the toe (-c cos gamma - b cos(alpha2 + gamma)) and of the CoM over the foot centre (-l/2)
+    gives alpha1 = pi/2 - alpha2 - gamma - acos((c cos gamma + b cos(alpha2 + gamma) - l/2) / (k a)).
     """
     g = geometry
     knee = np.asarray(knee, float)
-    ratio = (g.l / 2 - g.b * np.cos(knee - g.gamma) - g.c * np.cos(g.gamma)) / (np.asarray(k) * g.a)
+    if g.direction > 0:
+        ratio = (g.l / 2 - g.b * np.cos(knee - g.gamma) - g.c * np.cos(g.gamma)) / (np.asarray(k) * g.a)
+    else:
+        ratio = (g.c * np.cos(g.gamma) + g.b * np.cos(knee + g.gamma) - g.l / 2) / (np.asarray(k) * g.a)
     if np.any(np.abs(ratio) > 1):
         raise ValueError(f"standing equation has no solution for knee={knee}, k={k} (ratio {ratio})")
-    return -np.pi / 2 - knee + g.gamma - np.arccos(ratio)
+    if g.direction > 0:
+        return -np.pi / 2 - knee + g.gamma - np.arccos(ratio)
+    return np.pi / 2 - knee - g.gamma - np.arccos(ratio)
 
 
 def standing_pitch(hip, knee, geometry: StandingGeometry):
     """Torso pitch (nose-up positive) that lays the equivalent foot flat for hip/knee angles."""
-    return geometry.gamma - np.pi / 2 - np.asarray(hip) - np.asarray(knee)
+    return shank_lean(geometry) - np.asarray(hip) - np.asarray(knee)

@@ -47,6 +47,13 @@ class RigidPart:
         com = (self.com[0], -self.com[1], self.com[2])
         return RigidPart(self.mass, com, tuple(map(tuple, inertia)))
 
+    def mirror_x(self) -> "RigidPart":
+        """The same part mirrored front to back: x of the CoM and the xy, xz products flip sign."""
+        flip = np.diag([-1.0, 1.0, 1.0])
+        inertia = flip @ np.asarray(self.inertia) @ flip
+        com = (-self.com[0], self.com[1], self.com[2])
+        return RigidPart(self.mass, com, tuple(map(tuple, inertia)))
+
 
 def e6(rows) -> tuple[tuple[float, float, float], ...]:
     """An inertia given in units of 1e-6 kg m^2 (as MiniCheetah.h writes them), in kg m^2."""
@@ -92,15 +99,23 @@ class MotorParams:
 class StickParams:
     """The supporting stick on each hind shank (paper section II-A).
 
-    A rigid bar fixed ``offset_below_knee`` down the shank, perpendicular to it and
-    projecting forward in the leg's sagittal plane from the shank axis (one-sided).
+    A rigid bar fixed ``offset_below_knee`` down the shank, perpendicular to it and projecting
+    from the shank axis in the leg's sagittal plane (one-sided): forward as in the paper, whose
+    hind knees stand on the negative branch, or backward (``direction`` -1), so that a robot whose
+    knees cannot pass a straight leg stands on the positive branch, the equivalent foot running
+    from the stick tip behind to the toe.
     """
 
-    length: float  # along the forward normal of the shank, from the shank axis
+    length: float  # along the shank's normal, from the shank axis
     width: float  # lateral (y)
     thickness: float  # along the shank
     offset_below_knee: float  # sets gamma, the shank's angle to the floor on toe and stick
     mass: float
+    direction: float = 1.0  # +1: projects forward of the shank (the paper's); -1: backward
+
+    def __post_init__(self):
+        if self.direction not in (1.0, -1.0):
+            raise ValueError(f"stick direction must be +1 (forward) or -1 (backward), got {self.direction!r}")
 
 
 @dataclass(frozen=True)
@@ -170,6 +185,8 @@ class RobotParams:
     knee_range: tuple[float, float]
     stick: StickParams
     stance: StanceParams
+    position_kp: float  # N m/rad, the leg controller's position-mode PD of every joint (stances, transitions, pi_theta')
+    position_kd: float  # N m s/rad
     joint_damping: float = 0.0  # passive viscous damping, N m s/rad (a sim-to-real axis)
     joint_friction: float = 0.0  # dry friction loss, N m (a sim-to-real axis)
     sticks_on: tuple[str, ...] = HIND_LEGS
@@ -177,6 +194,9 @@ class RobotParams:
     hardware: HardwareMap = HardwareMap()  # the model's joints on the robot's leg controller
     # the hind abad link, where it is not the front one mirrored in y (None: the front one's)
     hind_abad_link: RigidPart | None = None
+    # True where the link parts already hold their rotors (lumped links, as MuJoCo Menagerie's): the
+    # model adds no rotor parts, and the rotor inertia gives the armature alone
+    rotors_in_links: bool = False
 
     def motor(self, kind: str) -> MotorParams:
         return {"abad": self.abad_motor, "hip": self.hip_motor, "knee": self.knee_motor}[kind]
@@ -202,7 +222,7 @@ class RobotParams:
         """Sum of every part's mass: the number the compiled model must reproduce."""
         per_leg = self.thigh.mass + self.shank.mass + self.foot_mass
         hind_abad = self.hind_abad_link or self.abad_link
-        rotors = sum(m.rotor_mass for m in self.motors)
+        rotors = 0.0 if self.rotors_in_links else sum(m.rotor_mass for m in self.motors)
         return self.body.mass + 4 * per_leg + 2 * (self.abad_link.mass + hind_abad.mass) + rotors \
             + len(self.sticks_on) * self.stick.mass
 

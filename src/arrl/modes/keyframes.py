@@ -13,22 +13,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from arrl.model.kinematics import StandingGeometry, planar_fk, planar_ik
+from arrl.model.kinematics import StandingGeometry, planar_fk, planar_ik, shank_lean
 from arrl.model.params import RobotParams
 from arrl.robots import DEFAULT_PARAMS
 
 FRONT_KNEE_SIGN = 1.0  # the front legs stay on the quadruped (knee > 0) branch throughout
 
 
-def _shank_lean(geometry: StandingGeometry) -> float:
-    """World angle of the hind shank (knee to toe) on its equivalent foot: the toe behind the knee."""
-    return geometry.gamma - np.pi / 2
-
-
 def hind_hip_position(knee, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:
     """Hind hip (x, z) above the toe contact when toe and stick lie on the floor, shape (..., 2)."""
     g = StandingGeometry.from_params(params)
-    lean = _shank_lean(g)
+    lean = shank_lean(g)
     knee_point = np.array([-g.c * np.sin(lean), params.foot_radius + g.c * np.cos(lean)])
     thigh = lean - np.asarray(knee, float)  # world angle of the thigh
     return knee_point - g.b * np.stack([np.sin(thigh), -np.cos(thigh)], axis=-1)
@@ -37,7 +32,7 @@ def hind_hip_position(knee, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:
 def hind_hip_for_pitch(knee, pitch, params: RobotParams = DEFAULT_PARAMS):
     """Hind hip angle that keeps the equivalent foot flat at a torso pitch (inverse of standing_pitch)."""
     g = StandingGeometry.from_params(params)
-    return g.gamma - np.pi / 2 - np.asarray(knee, float) - np.asarray(pitch, float)
+    return shank_lean(g) - np.asarray(knee, float) - np.asarray(pitch, float)
 
 
 def front_hip_position(knee, pitch, params: RobotParams = DEFAULT_PARAMS) -> np.ndarray:

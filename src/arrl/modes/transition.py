@@ -112,9 +112,12 @@ class TransitionConfig:
             raise ValueError("kp must be positive and kd non-negative")
         if self.sample_ticks < 1:
             raise ValueError(f"sample_ticks must be >= 1, got {self.sample_ticks}")
-        if not self.squat_knee < self.stand_knee < 0 < self.fold_hind_leg[2]:
-            raise ValueError("expected squat_knee < stand_knee < 0 < fold hind knee (the knee changes branch)")
-        if not self.squat_knee < self.kneel_knee < self.fold_hind_leg[2]:
+        if self.stand_knee < 0:  # a forward stick: the knee changes branch on the way
+            if not self.squat_knee < self.stand_knee < 0 < self.fold_hind_leg[2]:
+                raise ValueError("expected squat_knee < stand_knee < 0 < fold hind knee (the knee changes branch)")
+        elif not 0 < self.squat_knee < self.stand_knee:  # a backward stick: the knee stays positive
+            raise ValueError("expected 0 < squat_knee < stand_knee (a backward stick, the knee on its positive branch)")
+        if not min(self.squat_knee, self.fold_hind_leg[2]) < self.kneel_knee < max(self.squat_knee, self.fold_hind_leg[2]):
             raise ValueError("kneel_knee must lie between squat_knee and the fold's hind knee")
 
 
@@ -422,8 +425,9 @@ def _run(robot: Robot, plan: TransitionPlan, target: str, phases: list[_Phase], 
     # position mode, whatever the previous controller used (the MPC commands torques); default
     # gains: the robot's position-mode ones
     options = getattr(robot, "options", None) or ModelOptions()
-    kp = np.full(N_JOINTS, float(options.default_kp if config.kp is None else config.kp))
-    kd = np.full(N_JOINTS, float(options.default_kd if config.kd is None else config.kd))
+    default_kp, default_kd = options.gains(robot.params)
+    kp = np.full(N_JOINTS, float(default_kp if config.kp is None else config.kp))
+    kd = np.full(N_JOINTS, float(default_kd if config.kd is None else config.kd))
     t0 = _estimate(robot).time
     frames = FrameClock(config.frame_period / robot.dt, tolerance=1e-9)  # in ticks since t0
     tick = 0

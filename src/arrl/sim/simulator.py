@@ -75,7 +75,7 @@ class Simulator:
         self._emf = np.array([motor.back_emf_damping for motor in params.motors])
         self.torque_limits = params.torque_limits
         self._gains = _Gains()
-        self.set_gains(options.default_kp, options.default_kd)
+        self.set_gains(*options.gains(params))
         self._warnings_seen = 0
         self.max_abs_tau = np.zeros(N_JOINTS)
         self._support = None

@@ -44,6 +44,8 @@ PARAMS = RobotParams(
         biped_front_leg=(0.0, -np.pi / 2, 0.998),  # the original: front legs at the end of the stand-up
         k=0.51,  # centres the CoM over the equivalent foot (docs/model.md)
     ),
+    position_kp=80.0,  # the original code's position-mode gains
+    position_kd=1.0,
     sticks_on=HIND_LEGS,
     ground_friction=1.0,  # measured: the tuned gaits fall at 0.5-0.6, fine at 0.8-1.0
     hardware=HardwareMap(),  # the model is built in Cheetah-Software's conventions: the identity
