@@ -7,6 +7,10 @@ from arrl.robots import RobotDefinition
 from arrl.robots.go1.params import PARAMS
 
 _stance = PARAMS.stance
+# pi_theta's per-joint target range: the Mini Cheetah's (DEFAULT_TARGET_RANGE) inside the Go1's hard
+# limits, every knee on the positive branch it cannot leave
+_LEG_RANGE = {"front": ((-0.8, 0.8), (-2.5, -0.4), (0.9, 2.5)), "hind": ((-0.8, 0.8), (-2.5, 0.6), (0.9, 2.5))}
+_TARGET_RANGE = _LEG_RANGE["front"] * 2 + _LEG_RANGE["hind"] * 2
 
 ROBOT = RobotDefinition(
     PARAMS,
@@ -17,5 +21,5 @@ ROBOT = RobotDefinition(
         squat_knee=1.0, k_start=0.42, k_final=_stance.k, stand_knee=_stance.biped_knee,
         arm_leg=_stance.biped_front_leg, quad_leg=_stance.quadruped_leg),
     controller=BaseControllerConfig(k=_stance.k, knee=_stance.biped_knee, front_abad=_stance.biped_front_leg[0],
-                                    front_hip=_stance.biped_front_leg[1]),
+                                    front_hip=_stance.biped_front_leg[1], target_range=_TARGET_RANGE),
 )
