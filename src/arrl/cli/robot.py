@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
 
@@ -33,10 +35,13 @@ def register(subparsers) -> None:
 
 def cmd_model(args) -> int:
     from arrl.model.builder import model_summary
-    from arrl.robots import robot_params
+    from arrl.robots import robot_params, robot_sources
 
-    params = robot_params(robot_or_default(args))
-    emit(model_summary(params), args.json, title=f"{params.name} with supporting sticks")
+    robot = robot_or_default(args)
+    params = robot_params(robot)
+    summary = {**model_summary(params), "position_gains": [params.position_kp, params.position_kd],
+               "stance": dataclasses.asdict(params.stance), "sources": robot_sources(robot)}
+    emit(summary, args.json, title=f"{params.name} with supporting sticks")
     return 0
 
 

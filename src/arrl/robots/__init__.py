@@ -109,6 +109,11 @@ def robot_params(robot: str = DEFAULT_ROBOT) -> RobotParams:
     return params
 
 
+def robot_sources(robot: str = DEFAULT_ROBOT) -> dict[str, str]:
+    """Where the figures of a robot's model summary come from (``SOURCES`` of its ``params.py``)."""
+    return dict(getattr(_module(robot, "params"), "SOURCES", {}))
+
+
 def robot_id(params: RobotParams) -> str:
     """How the robot whose (possibly perturbed) parameter set ``params`` is was given: its name, or
     its folder's path."""

@@ -98,3 +98,15 @@ PARAMS = RobotParams(
     position_kd=2.0,
     rotors_in_links=True,
 )
+
+# where each figure of `arrl model --robot go1` comes from (the comments above give every value's)
+SOURCES = {
+    "total_mass": "[M] trunk, hip, thigh and calf bodies (rotors and feet lumped in) + the two sticks (ours, 0.03 kg each)",
+    "joint_ranges": "[M, U] joint ranges; hip and knee negated (Unitree's thigh and calf turn about +y)",
+    "torque_limits": "[M, U] 23.7 N m hip and thigh, 35.55 N m calf",
+    "stall_torques": "derived: the torque limits at zero speed (a linear curve through [U]'s speed limits)",
+    "armature": "[U] rotor inertias times the gear ratio squared ([L]: gear 6, knee x 1.5)",
+    "stick": "ours: sized by the paper's rule (section II-A, eq. 1), projecting backward (README.md)",
+    "stance": "ours: scanned and centred by eq. 1 (README.md)",
+    "position_gains": "ours: scanned so that the bipedal stance holds (README.md)",
+}

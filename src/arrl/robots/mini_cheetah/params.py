@@ -50,3 +50,15 @@ PARAMS = RobotParams(
     ground_friction=1.0,  # measured: the tuned gaits fall at 0.5-0.6, fine at 0.8-1.0
     hardware=HardwareMap(),  # the model is built in Cheetah-Software's conventions: the identity
 )
+
+# where each figure of `arrl model` comes from (the comments above give every value's)
+SOURCES = {
+    "total_mass": "MiniCheetah.h link and rotor masses + our foot (0.01 kg) and stick (0.03 kg) estimates",
+    "joint_ranges": "MIT Cheetah-Software",
+    "torque_limits": "MIT Cheetah-Software: 18 N m abad and hip, 26 N m knee",
+    "stall_torques": "the Cheetah-Software actuator model (kt 0.05 N m/A, 0.173 ohm) at 24 V",
+    "armature": "MiniCheetah.h rotor inertia times the gear ratio squared",
+    "stick": "the paper (section II-A): 0.152 m, offset for the original's gamma 0.9721 rad",
+    "stance": "ours: held 10 s (tests/test_stance.py); k centres the CoM (docs/model.md)",
+    "position_gains": "the original code's 80 N m/rad, 1 N m s/rad",
+}
