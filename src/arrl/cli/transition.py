@@ -22,6 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("--video", help="write an MP4 of the run (MUJOCO_GL=egl)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_transition)
+    register_search(subparsers)
 
 
 def cmd_transition(args) -> int:
@@ -37,3 +38,39 @@ def cmd_transition(args) -> int:
         )
     emit(result, args.json, title=f"transition to {args.to}")
     return 0 if result["success"] else 1
+
+
+def register_search(subparsers) -> None:
+    p = subparsers.add_parser(
+        "transition-search", help="search a robot's transition schedule (nevergrad) and write it to a file",
+        description="Black-box search over TransitionConfig fields, scored on the nominal robot and K drawn "
+                    "ones: success first, then duration and CoM margin. Progress on stderr; the file records "
+                    "the command, the chosen fields and their figures (a robot folder ships it as transition.json).")
+    p.add_argument("--to", choices=("biped", "quad", "both"), default="both", help="the transitions each candidate runs")
+    p.add_argument("--field", action="append", required=True, metavar="NAME=LOW:HIGH",
+                   help="a searched TransitionConfig field and its bounds (repeat for more)")
+    p.add_argument("--budget", type=bounded(limits.SEARCH_BUDGET), default=30,
+                   help=with_limit("candidates told to the optimiser", limits.SEARCH_BUDGET))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seeds the optimiser", limits.SEED))
+    p.add_argument("--optimiser", default="cmaes", help="cmaes, tbpsa or bo")
+    p.add_argument("--sigma", type=float, default=0.2, help="initial step in the unit cube of the bounds")
+    p.add_argument("--draws", type=bounded(limits.Limit(0, 1000, integer=True)), default=2,
+                   help="K: randomised robots each candidate also runs on (seeds 0..K-1)")
+    p.add_argument("--profile", default="randomised:0.1", help="reality-gap profile of those robots")
+    p.add_argument("--out", required=True, help="the schedule file to write (.json)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_transition_search)
+
+
+def cmd_transition_search(args) -> int:
+    out = writable_path(args.out, (".json",))
+    from arrl.experiments.transition_search import FieldBounds, TransitionSearchConfig, run_transition_search
+
+    config = TransitionSearchConfig(robot=robot_or_default(args), to=args.to,
+                                    fields=tuple(FieldBounds.parse(f) for f in args.field), budget=args.budget,
+                                    seed=args.seed, optimiser=args.optimiser, sigma=args.sigma, draws=args.draws,
+                                    profile=args.profile)
+    record = run_transition_search(config, out)
+    emit({k: record[k] for k in ("command", "transition", "fitness", "figures")}, args.json,
+         title=f"transition search on the {record['robot']}")
+    return 0

@@ -24,12 +24,19 @@ rates and k_start are the original's. The kneel pose (knee -0.4, pitch -0.4), th
 (-2.0) and the front feet kept where the fold put them are ours, chosen from our geometry so that
 the sticks land flat, the front legs reach the floor, and the CoM sits over our equivalent foot
 (l 0.172) when the stand-up starts; k_final is our centring k (0.51, the robot's ``stance.k``).
+
+A backward stick (the knee on its positive branch, the Go1) squats with the torso near level, where
+eq. 1's hip is steep in k; its stand-up moves the pitch linearly with the knee instead, eq. 1
+fixing the squat's and the stance's ends. ``toe_press`` (0 for the Mini Cheetah) keeps the hind
+toes down while the front feet share the load.
 """
 
 from __future__ import annotations
 
+import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -83,6 +90,8 @@ class TransitionConfig:
     arm_ramp_s: float = 2.0  # front legs from the floor to arm_leg (original)
     hand_lift: float = 0.04  # m, before the arm ramp the front feet rise this far straight up (ours)
     hand_lift_s: float = 0.4  # ... in this long, the hind legs holding the squat (ours)
+    toe_press: float = 0.0  # rad, while the front feet are down the hind shanks aim this much short of the
+    # equivalent foot's lean, toward the toe, so a joint's sag or offset lifts no toe (0: the original's)
     settle_s: float = 0.5  # hold after the stand-up, then pitch_ref is read (original: 250 ticks)
     stop_s: float = 1.0  # graceful stop: last targets to the bipedal stance
     quad_leg: Leg = DEFAULT_PARAMS.stance.quadruped_leg  # every leg at the end of bipedal -> quadruped
@@ -105,6 +114,8 @@ class TransitionConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not self.hand_lift_s > 0 or self.hand_lift < 0:
             raise ValueError("need hand_lift_s > 0 and hand_lift >= 0")
+        if not 0 <= self.toe_press < 0.2:
+            raise ValueError(f"toe_press must be in [0, 0.2) rad, got {self.toe_press}")
         for name in ("k_rate", "knee_rate", "pitch_tolerance", "level_tolerance", "frame_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
@@ -218,14 +229,25 @@ class TransitionPlan:
         # the front feet stay where the fold put them, this far ahead of the hind toes
         self.feet_distance = feet_distance(c.fold_front_leg, c.fold_hind_leg, params)
         self.fold = _legs(c.fold_front_leg, c.fold_hind_leg)
-        kneel_hip = float(hind_hip_for_pitch(c.kneel_knee, c.kneel_pitch, params))
+        kneel_hip = float(self._hind_hip(c.kneel_knee, c.kneel_pitch))
         self.kneel = self._on_floor(c.kneel_knee, c.kneel_pitch, kneel_hip)
         squat_hip = float(standing_hip(c.squat_knee, c.k_start, geometry))
         self.squat_pitch = float(standing_pitch(squat_hip, c.squat_knee, geometry))
-        self.squat = self._on_floor(c.squat_knee, self.squat_pitch, squat_hip)
+        self.squat = self._on_floor(c.squat_knee, self.squat_pitch, float(self._pressed(squat_hip)))
         stance_hip, stance_knee, self.stance_pitch = biped_hind_leg(c.k_final, c.stand_knee, params)
         self.stance = _legs(c.arm_leg, (0.0, stance_hip, stance_knee))
         self.quad = np.tile(np.asarray(c.quad_leg, float), 4)
+
+    def _hind_hip(self, knee, pitch, press=1.0):
+        """Hind hip that lays the equivalent foot flat at a torso pitch, pressed toward the toe."""
+        return self._pressed(hind_hip_for_pitch(knee, pitch, self.params), press)
+
+    def _pressed(self, hind_hip, press=1.0):
+        """``hind_hip`` turned by ``press`` times the toe press toward the toe (the shank's lean off
+        its flat value has the stick's sign); untouched without a toe press."""
+        if not self.config.toe_press:
+            return hind_hip
+        return hind_hip + self.geometry.direction * self.config.toe_press * press
 
     def _on_floor(self, knee, pitch, hind_hip) -> np.ndarray:
         front_hip, front_knee = front_leg_on_floor(knee, pitch, self.feet_distance, self.params)
@@ -249,7 +271,7 @@ class TransitionPlan:
         s = np.arange(1, max(1, self.ticks(c.hands_back_ramp_s)) + 1) / max(1, self.ticks(c.hands_back_ramp_s))
         knee = c.kneel_knee + (c.squat_knee - c.kneel_knee) * s
         pitch = c.kneel_pitch + (self.squat_pitch - c.kneel_pitch) * s
-        hind_hip = hind_hip_for_pitch(knee, pitch, self.params)
+        hind_hip = self._hind_hip(knee, pitch)
         front_hip, front_knee = front_leg_on_floor(knee, pitch, self.feet_distance, self.params)
         rows = np.zeros((len(s), N_JOINTS))
         rows[:, FRONT_HIPS] = front_hip[:, None]
@@ -287,7 +309,16 @@ class TransitionPlan:
         front = arm_from + (arm_to - arm_from) * np.minimum(i / n_arm, 1.0)[:, None]
         rows = np.zeros((len(i), N_JOINTS))
         rows[:, FRONT_LEGS[0]] = rows[:, FRONT_LEGS[1]] = front
-        rows[:, HIND_HIPS] = standing_hip(knee, k, self.geometry)[:, None]
+        s = (knee - c.squat_knee) / (c.stand_knee - c.squat_knee)  # the knee's progress, 0 -> 1
+        if self.geometry.direction > 0:
+            hip = self._pressed(standing_hip(knee, k, self.geometry), 1.0 - s)  # the press fades out
+        else:
+            # a backward stick squats with the torso near level, where eq. 1's hip is steep in k (a
+            # jerk that tips the robot): the pitch goes linearly from squat to stance with the knee,
+            # the hip keeping the feet flat; eq. 1 fixes both ends
+            pitch = self.squat_pitch + (self.stance_pitch - self.squat_pitch) * s
+            hip = self._hind_hip(knee, pitch, 1.0 - s)
+        rows[:, HIND_HIPS] = hip[:, None]
         rows[:, HIND_KNEES] = knee[:, None]
         return rows
 
@@ -402,6 +433,15 @@ def biped_to_quad(robot: Robot, config: TransitionConfig | None = None, start_ta
     plan = TransitionPlan(config or robot_transition(robot.params), robot.params, robot.dt)
     start = robot.read().q if start_targets is None else np.asarray(start_targets, float)
     return _run(robot, plan, "quad", plan.to_quad(start), on_frame)
+
+
+def searched_transition(base: TransitionConfig, path: str | Path) -> TransitionConfig:
+    """``base`` with the fields a schedule search chose (``arrl transition-search --out``, its
+    ``transition`` entry), where that file exists: how a robot's folder ships a searched schedule."""
+    path = Path(path)
+    if not path.is_file():
+        return base
+    return replace(base, **json.loads(path.read_text())["transition"])
 
 
 def robot_transition(params) -> TransitionConfig:
