@@ -40,3 +40,8 @@ def test_wheel_runs_the_demo_and_registers_the_env_outside_the_tree(tmp_path):
                           cwd=work, env=env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     assert '"success": true' in done.stdout
+    # the Go1's folder ships its data files too: its searched transition schedule and its theta'
+    done = subprocess.run([str(venv / "bin" / "arrl"), "demo", "--robot", "go1", "--seed", "0", "--walk-seconds", "2",
+                           "--json"], cwd=work, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert '"success": true' in done.stdout
