@@ -62,6 +62,7 @@ nav:
       - The bridge over UDP and in MIT's simulator: results/cheetah-software.md
       - The demo: results/demo.md
       - Gaits on four legs: results/gaits.md
+      - A second robot, the Go1: results/robots.md
       - Timings and benchmarks: results/timings.md
       - The reduced grid: results/reduced-grid.md
       - What the full grid costs: results/sweep-cost.md

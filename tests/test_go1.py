@@ -85,3 +85,21 @@ def test_trot_tracks_on_the_go1(vx, yaw_rate):
 def test_both_stances_hold_under_the_go1s_position_gains(mode):
     result = run_stand(StandConfig(mode=mode, robot="go1", seconds=5.0))
     assert not result["fell"] and result["max_abs_pitch_error"] < 0.15
+
+
+def test_the_go1_demo_runs_every_mode():
+    """Trot, stop, stand up, walk (2 s here) on the shipped theta', go back down, trot on."""
+    from arrl.experiments.demo import DemoConfig, run_demo
+
+    result = run_demo(DemoConfig(seed=3, robot="go1", walk_seconds=2.0))
+    assert result["success"], {name: phase["success"] for name, phase in result["phases"].items()}
+
+
+@pytest.mark.parametrize("to", ["biped", "quad"])
+def test_the_go1s_transitions_succeed_on_a_randomised_robot(to):
+    from arrl.experiments.transition_search import run_once
+    from arrl.model.builder import ModelOptions
+    from arrl.sim.sim_robot import SimRobot
+
+    robot = get_robot("go1")
+    assert run_once(SimRobot(GO1, ModelOptions(), "randomised:0.1"), to, 6, robot.transition)["success"]

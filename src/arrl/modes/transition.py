@@ -103,6 +103,9 @@ class TransitionConfig:
     sample_ticks: int = 25  # CoM margin and falls are checked every this many ticks (50 ms: quasi-static)
     frame_period: float = 1.0 / 30.0  # s between on_frame calls (video)
     stop_on_failure: bool = True  # skip the remaining phases once one misses its exit condition
+    # s a phase may hold its last targets past their end until its exit condition holds (0: it must
+    # hold at their end): a foot that lands a little late does not fail the phase
+    exit_wait_s: float = 0.0
 
     def __post_init__(self):
         times = ("fold_ramp_s", "kneel_ramp_s", "hands_back_ramp_s", "arm_ramp_s", "stop_s")
@@ -114,6 +117,8 @@ class TransitionConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not self.hand_lift_s > 0 or self.hand_lift < 0:
             raise ValueError("need hand_lift_s > 0 and hand_lift >= 0")
+        if not 0 <= self.exit_wait_s <= 2.0:
+            raise ValueError(f"exit_wait_s must be in [0, 2] s, got {self.exit_wait_s}")
         if not 0 <= self.toe_press < 0.2:
             raise ValueError(f"toe_press must be in [0, 0.2) rad, got {self.toe_press}")
         for name in ("k_rate", "knee_rate", "pitch_tolerance", "level_tolerance", "frame_period"):
@@ -499,6 +504,17 @@ def _run(robot: Robot, plan: TransitionPlan, target: str, phases: list[_Phase], 
         last = phase.targets[max(i, 1) - 1]
         state = _estimate(robot)
         met = (not fell) and phase.check(state, support)
+        waited = 0
+        while not met and not fell and waited < config.exit_wait_s / robot.dt:
+            robot.send(LegCommand(np.tile(last, (config.sample_ticks, 1)), kp, kd))
+            tick += config.sample_ticks
+            waited += config.sample_ticks
+            state = _estimate(robot)
+            lowest = min(lowest, support.margin())
+            fell = state.fallen or not state.finite
+            met = (not fell) and phase.check(state, support)
+            if on_frame is not None and frames.due(tick):
+                on_frame(robot)
         reports.append(PhaseReport(phase.name, start, state.time, phase.condition, bool(met), float(lowest),
                                    phase.static))
         if fell or (not met and config.stop_on_failure):

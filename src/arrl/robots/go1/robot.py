@@ -20,7 +20,8 @@ ROBOT = RobotDefinition(
     # the positive-branch plan (README.md): the analysis's schedule, the fields arrl transition-search
     # chose replaced from transition.json (its command is in that file)
     transition=searched_transition(TransitionConfig(
-        fold_front_leg=(0.0, -0.7, 1.4), fold_hind_leg=(0.0, -0.3, 1.3), kneel_knee=1.15, kneel_pitch=-0.05,
+        # exit_wait_s 0.5: after the demo's trot stop a front foot lands late in the fold (README.md)
+        fold_front_leg=(0.0, -0.7, 1.4), fold_hind_leg=(0.0, -0.3, 1.3), exit_wait_s=0.5, kneel_knee=1.15, kneel_pitch=-0.05,
         squat_knee=0.92, k_start=0.46, toe_press=0.02, k_final=_stance.k, stand_knee=_stance.biped_knee,
         arm_leg=_stance.biped_front_leg, quad_leg=_stance.quadruped_leg), Path(__file__).with_name("transition.json")),
     controller=BaseControllerConfig(k=_stance.k, knee=_stance.biped_knee, front_abad=_stance.biped_front_leg[0],
