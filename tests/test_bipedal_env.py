@@ -129,7 +129,7 @@ def test_residual_semantics_front_increment_and_hind_offset():
     sim = env.sim
     rest = env.controller.stance_targets()
     env.step(np.array([0, 0, 1, 0, 0, 0, 0, 0], np.float32))
-    q_des = sim.data.ctrl[:12] / sim.options.default_kp  # ctrl = kp q_des (qd_des = 0, no feed-forward)
+    q_des = sim.data.ctrl[:12] / sim.options.gains(sim.params)[0]  # ctrl = kp q_des (qd_des = 0, no feed-forward)
     assert q_des[JOINT_NAMES.index("FR_hip")] - rest[JOINT_NAMES.index("FR_hip")] == pytest.approx(0.2 * 0.4)
     for _ in range(9):
         env.step(np.array([0, 0, 0, 0, 1, 0, 0, 0], np.float32))
@@ -137,7 +137,7 @@ def test_residual_semantics_front_increment_and_hind_offset():
     for _ in range(40):
         env.step(np.array([0, 0, 0, 0, 1, 0, 0, 0], np.float32))
     assert env.hind_offset[0] == pytest.approx(0.6)  # clipped
-    q_des = sim.data.ctrl[:12] / sim.options.default_kp
+    q_des = sim.data.ctrl[:12] / sim.options.gains(sim.params)[0]
     assert q_des[JOINT_NAMES.index("RR_hip")] == pytest.approx(rest[JOINT_NAMES.index("RR_hip")] + 0.6)
 
 

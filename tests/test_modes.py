@@ -78,7 +78,7 @@ def test_the_full_sequence_runs_on_a_profiled_sim_robot():
     weaker gains, a softer floor), whose model the controllers do not know."""
     robot = SimRobot(profile="heavy_soft")
     robot.new_episode(np.random.default_rng(0))
-    robot.set_gains(robot.options.default_kp, robot.options.default_kd)
+    robot.set_gains(*robot.options.gains(robot.params))
     settle_in_stance(robot.sim, "quadruped", np.random.default_rng(0), 0.03)
     modes = [Trot(distance=0.3, seconds=4.0), StopTrot(), StandUp()]
     results = ModeMachine(robot, modes, stop_on_failure=True).run()

@@ -7,7 +7,7 @@ A robot's folder (docs/robots.md) has
 - ``robot.py``: ``ROBOT``, a :class:`RobotDefinition`: the parameter set with the settings of the
   controllers that drive it (the convex-MPC trot, the transitions, the bipedal base controller);
 - ``theta/``: its shipped theta' files, each made by ``arrl gait-search --robot NAME``;
-- ``profiles.toml`` (optional): reality-gap profiles of its own, beside the shared ones.
+- ``transition.json`` (optional): a schedule found by ``arrl transition-search --robot NAME``.
 
 ``get_robot(name)`` loads one by its folder's name, or from any folder given by its path (a robot
 outside the package). The shared machinery takes a parameter set and holds no robot's numbers;
@@ -61,12 +61,6 @@ class RobotDefinition:
     def theta_dir(self) -> Path:
         """Its shipped theta' files (``arrl gait-search --robot NAME`` made each one)."""
         return self.folder / "theta"
-
-    @property
-    def profiles_file(self) -> Path | None:
-        """Its own reality-gap profiles, if it has any."""
-        path = self.folder / "profiles.toml"
-        return path if path.is_file() else None
 
 
 def _folder(robot: str) -> tuple[str, Path]:

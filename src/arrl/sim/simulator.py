@@ -141,8 +141,8 @@ class Simulator:
         """Per-joint (or scalar) PD gains, N m/rad and N m s/rad; held until changed."""
         kp = np.broadcast_to(np.asarray(kp, float), (N_JOINTS,))
         kd = np.broadcast_to(np.asarray(kd, float), (N_JOINTS,))
-        if np.any(kp < 0) or np.any(kd < 0):
-            raise ValueError("PD gains must be non-negative")
+        if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))) or np.any(kp < 0) or np.any(kd < 0):
+            raise ValueError("PD gains must be finite and non-negative")
         self._gains.kp[:] = kp
         self._gains.kd[:] = kd
         self.model.actuator_biasprm[:N_JOINTS, 1] = -kp
