@@ -14,12 +14,12 @@ def test_shipped_default_was_made_by_a_project_command():
 
 
 @pytest.mark.parametrize("seeds", [(0,), pytest.param(range(5), marks=pytest.mark.integration)], ids=["seed0", "5seeds"])
-def test_demo_completes_every_phase_in_at_least_4_of_5_seeds(seeds):
+def test_demo_completes_every_phase_on_every_seed(seeds):
     """The full demo (20 s on two legs): seed 0 in the default suite, seeds 0-4 in the integration one."""
     results = [run_demo(DemoConfig(seed=seed)) for seed in seeds]
     for result in results:
         print({name: phase["success"] for name, phase in result["phases"].items()})
-    assert sum(r["success"] for r in results) >= (4 if len(results) == 5 else len(results))
+    assert all(r["success"] for r in results)
     for result in results:
         assert list(result["phases"]) == list(MODES)
         assert result["phases"]["trot"]["distance"] >= 1.0

@@ -103,3 +103,12 @@ def test_the_go1s_transitions_succeed_on_a_randomised_robot(to):
 
     robot = get_robot("go1")
     assert run_once(SimRobot(GO1, ModelOptions(), "randomised:0.1"), to, 6, robot.transition)["success"]
+
+
+@pytest.mark.integration
+def test_the_go1_demo_runs_every_mode_on_seeds_0_to_4():
+    from arrl.experiments.demo import DemoConfig, run_demo
+
+    results = [run_demo(DemoConfig(seed=seed, robot="go1")) for seed in range(5)]
+    assert all(r["success"] for r in results)
+    assert all(r["phases"]["walk"]["distance"] > 3.0 for r in results)
