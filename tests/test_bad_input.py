@@ -172,6 +172,12 @@ CASES = [
     ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--episodes", "1e8"),
     ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--seed", "-1"),
     ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--workers", "0"),
+    # robots: a name that is none, a folder without a parameter set, a file, a run of another robot
+    ("model", "--robot", ""),
+    ("trot", "--robot", "{empty}"),
+    ("transition", "--robot", "{garbage}"),
+    ("stand", "--robot", "{missing}"),
+    ("evaluate", "--run", "{run}", "--robot", "go1"),
     # demo
     ("demo", "--walk-seconds", "0"),
     ("demo", "--walk-seconds", "1e9"),
