@@ -16,7 +16,7 @@ from arrl.deploy import DeploySpec, load_export
 from arrl.deploy.lcm_bridge import LcmRobot
 from arrl.deploy.sim import SimulatedRobot
 
-from test_export import _rehash, exported  # noqa: F401  (the session's tiny run and its export)
+from runs import rehash
 
 
 def _set(key, value):
@@ -107,7 +107,7 @@ def _spoilt(exported, tmp_path, edit_spec=None, edit_manifest=None) -> Path:
         spec = json.loads((folder / "deploy.json").read_text())
         edit_spec(spec)
         (folder / "deploy.json").write_text(json.dumps(spec))  # json writes NaN and Infinity as JS does
-    _rehash(folder)  # the manifest agrees: the schema behind the hash must catch it
+    rehash(folder)  # the manifest agrees: the schema behind the hash must catch it
     if edit_manifest is not None:
         manifest = json.loads((folder / "manifest.json").read_text())
         edit_manifest(manifest)

@@ -13,7 +13,6 @@ import pytest
 
 from arrl.cli.main import main
 
-from test_export import exported  # noqa: F401  (the session's tiny run and its export)
 
 TINY = {"eval_every": 60, "checkpoint_every": 60, "eval_episodes": 1, "video_seconds": 0,
         "env_kwargs": {"max_steps": 60}}

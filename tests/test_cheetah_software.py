@@ -24,7 +24,6 @@ from pathlib import Path
 
 import pytest
 
-from test_export import exported  # noqa: F401
 
 ROOT = os.environ.get("ARRL_CHEETAH_SOFTWARE")
 PANEL_CLICKS = ((233, 195), (42, 248), (127, 110))  # Mini Cheetah, Simulator, Start

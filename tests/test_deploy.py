@@ -14,7 +14,7 @@ from arrl.model.interface import RobotReading
 from arrl.deploy.sim import SimulatedRobot
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S
 
-from test_export import ROSE, exported, tiny_ars_run  # noqa: F401  (the session's tiny run and its export)
+from runs import ROSE, tiny_ars_run
 
 NO_TIME_LIMIT = SafetyConfig(time_limit_s=None)
 # the original robot's 200 ticks (short tests) and eqs. 8-9's hold: what training's progressive starts run

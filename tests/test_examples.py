@@ -42,7 +42,7 @@ def test_train_sb3_trains_ppo_on_the_registered_env_and_saves_it(tmp_path):
 def test_evaluate_profiles_tables_every_fixed_profile_of_a_run(tmp_path):
     from arrl.experiments.evaluate import evaluate_run
     from arrl.sim.profiles import evaluation_profiles
-    from test_export import tiny_ars_run
+    from runs import tiny_ars_run
 
     run = tiny_ars_run(tmp_path / "run")
     out = tmp_path / "profiles"

@@ -1,6 +1,5 @@
 """arrl export: the actor as ONNX, deploy.json and a manifest; malformed exports refused with one line."""
 
-import functools
 import json
 import shutil
 import subprocess
@@ -12,41 +11,7 @@ import pytest
 
 from arrl.cli.main import main
 from arrl.deploy import ExportError, load_export
-
-ROSE = json.loads((Path(__file__).parents[1] / "robots" / "mini_cheetah" / "theta" / "rose.json").read_text())["theta"]
-
-
-@functools.lru_cache(maxsize=None)
-def tiny_run(root: str, zero_init: bool = True) -> Path:
-    """A PPO + CMA run (Rose, additive; the quick preset before ARS) at a tiny budget, whose best theta' is
-    the shipped Rose theta' (it walks 20 s), exported once per session into root/export."""
-    from arrl.learning.config import TrainConfig
-    from arrl.learning.trainer import Trainer
-
-    run = Path(root) / "run"
-    rl = {"net_arch": (16, 16), "n_steps": 64, "batch_size": 32, "n_epochs": 2, "zero_init_residual": zero_init}
-    config = TrainConfig(agent="ppo", optimiser="cmaes", gait="rose", steps=128, eval_every=128, checkpoint_every=128,
-                         eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=4,
-                         video_seconds=0, rl=rl, env_kwargs={"max_steps": 60})
-    Trainer(config, run, show_progress=False).run()
-    best = json.loads((run / "best" / "theta.json").read_text())
-    best["theta"] = ROSE
-    (run / "best" / "theta.json").write_text(json.dumps(best))
-    from arrl.experiments.export import export_run
-
-    export_run(run, Path(root) / "export", command="pytest")
-    return run
-
-
-@pytest.fixture(scope="session")
-def exported(tmp_path_factory) -> tuple[Path, Path]:
-    """(run folder, export folder) of the tiny run, read only. test_deploy and test_lcm_bridge
-    import this fixture, which gives each module its own copy of it; a fixed folder of the
-    session (one per xdist worker) lets ``tiny_run``'s cache build and export the run once."""
-    root = tmp_path_factory.getbasetemp() / "tiny"
-    root.mkdir(exist_ok=True)
-    run = tiny_run(str(root))
-    return run, root / "export"
+from runs import ROSE, rehash, tiny_ars_run
 
 
 def test_export_writes_onnx_spec_and_manifest(exported):
@@ -77,18 +42,6 @@ def test_onnx_actor_matches_sb3_predict(exported):
         assert np.abs(onnx_policy(obs) - policy(obs)).max() < 1e-5
 
 
-def tiny_ars_run(run: Path, **env_kwargs) -> Path:
-    """An ARS + CMA run (Rose, additive) at a tiny budget, wide enough a search to move the residual off zero."""
-    from arrl.learning.config import TrainConfig
-    from arrl.learning.trainer import Trainer
-
-    config = TrainConfig(agent="ars", optimiser="cmaes", gait="rose", steps=240, eval_every=240, checkpoint_every=240,
-                         eval_episodes=1, episodes_per_update=2, optimiser_warmup_episodes=0, optimiser_budget=4,
-                         video_seconds=0, rl={"n_delta": 2, "delta_std": 0.5}, env_kwargs={"max_steps": 60, **env_kwargs})
-    Trainer(config, run, show_progress=False).run()
-    return run
-
-
 def test_an_ars_run_exports_its_linear_residual(tmp_path):
     from arrl.experiments.export import export_run
     from arrl.experiments.policy import load_best
@@ -109,15 +62,6 @@ def _copy(export: Path, tmp_path: Path) -> Path:
     target = tmp_path / "export"
     shutil.copytree(export, target)
     return target
-
-
-def _rehash(folder: Path) -> None:
-    from arrl.deploy.bundle import sha256_file
-
-    manifest = json.loads((folder / "manifest.json").read_text())
-    for name in manifest["files"]:
-        manifest["files"][name] = {"sha256": sha256_file(folder / name), "bytes": (folder / name).stat().st_size}
-    (folder / "manifest.json").write_text(json.dumps(manifest))
 
 
 def _nan_weight(folder: Path) -> None:
@@ -157,11 +101,11 @@ MALFORMED = {
 
 @pytest.mark.parametrize("fault", list(MALFORMED))
 def test_malformed_export_refused_with_one_line(exported, tmp_path, fault, capsys):
-    spoil, rehash, message = MALFORMED[fault]
+    spoil, rehashed, message = MALFORMED[fault]
     folder = _copy(exported[1], tmp_path)
     spoil(folder)
-    if rehash:  # the manifest agrees: the check behind the hash must catch it
-        _rehash(folder)
+    if rehashed:  # the manifest agrees: the check behind the hash must catch it
+        rehash(folder)
     with pytest.raises(ExportError, match=message):
         load_export(folder)
     assert main(["deploy", str(folder), "--target", "sim"]) == 2  # refused before any robot is built

@@ -12,7 +12,7 @@ from arrl.envs.bipedal import BipedalWalkEnv
 from arrl.experiments.rollout import read_params, write_params_file
 from arrl.learning.trainer import Trainer
 
-from test_train import tiny
+from runs import tiny
 
 FAST = {"A_over_omega": 0.5, "omega": 20.0, "Kpp": 0.02, "Kdp": 0.0, "Kpy": 0.0, "Kdy": 0.0, "dx": 0.09}
 

@@ -16,7 +16,6 @@ from arrl.deploy.loop import run_realtime  # noqa: E402
 from arrl.model.attitude import quat_from_rpy  # noqa: E402
 from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH  # noqa: E402
 
-from test_export import exported  # noqa: E402,F401
 
 PERIOD = 0.02
 JOINT_LIMITS = MINI_CHEETAH.joint_ranges

@@ -25,7 +25,6 @@ from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot  # noqa: E402
 from arrl.deploy.loop import run_realtime  # noqa: E402
 from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH  # noqa: E402
 
-from test_export import exported  # noqa: E402,F401
 
 GROUP = "239.255.76.67"
 URL = f"udpm://{GROUP}:7671?ttl=0"  # LCM's group on a port of its own (a Cheetah-Software run keeps 7667); ttl 0: this host
@@ -63,7 +62,7 @@ def udp():
     return URL
 
 
-def _peer(exported, tmp_path, seconds, *flags):  # noqa: F811
+def _peer(exported, tmp_path, seconds, *flags):
     out = tmp_path / "peer.json"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
     process = subprocess.Popen([sys.executable, str(PEER), URL, str(exported[1]), str(out), str(seconds), *flags],
@@ -72,7 +71,7 @@ def _peer(exported, tmp_path, seconds, *flags):  # noqa: F811
     return process, out
 
 
-def _session(exported, tmp_path, peer_seconds, flags=(), safety=None, during=None):  # noqa: F811
+def _session(exported, tmp_path, peer_seconds, flags=(), safety=None, during=None):
     """A real-time run against the peer process; returns (result, the peer's record, bridge)."""
     process, out = _peer(exported, tmp_path, peer_seconds, *flags)
     export = load_export(exported[1])
@@ -96,7 +95,7 @@ def _first_damping_after(record, since: float) -> float:
 
 
 @pytest.mark.realtime
-def test_50_hz_over_udp_multicast_within_the_limits(udp, exported, tmp_path):  # noqa: F811
+def test_50_hz_over_udp_multicast_within_the_limits(udp, exported, tmp_path):
     result, record, _ = _session(exported, tmp_path, peer_seconds=6.0)
     walking = [c for c in record["commands"] if not _is_damping(c)]
     assert result.ended == "stopped" and len(walking) >= 140  # 2 s and the 2 s graceful stop
@@ -116,7 +115,7 @@ def test_50_hz_over_udp_multicast_within_the_limits(udp, exported, tmp_path):  #
 
 
 @pytest.mark.realtime
-def test_damping_within_one_period_of_a_pitch_error_over_udp(udp, exported, tmp_path):  # noqa: F811
+def test_damping_within_one_period_of_a_pitch_error_over_udp(udp, exported, tmp_path):
     result, record, _ = _session(exported, tmp_path, 3.0, ("--pitch-jump-after", "0.5"),
                                  {"time_limit_s": None, "silence_timeout_s": 0.5})
     latency = _first_damping_after(record, record["trigger"]["pitch"])
@@ -125,7 +124,7 @@ def test_damping_within_one_period_of_a_pitch_error_over_udp(udp, exported, tmp_
 
 
 @pytest.mark.realtime
-def test_damping_within_one_period_of_a_stop_request_over_udp(udp, exported, tmp_path):  # noqa: F811
+def test_damping_within_one_period_of_a_stop_request_over_udp(udp, exported, tmp_path):
     box = {}
 
     def stop_later(robot):
@@ -141,7 +140,7 @@ def test_damping_within_one_period_of_a_stop_request_over_udp(udp, exported, tmp
 
 
 @pytest.mark.realtime
-def test_damping_within_one_period_of_100_ms_silence_over_udp(udp, exported, tmp_path):  # noqa: F811
+def test_damping_within_one_period_of_100_ms_silence_over_udp(udp, exported, tmp_path):
     result, record, _ = _session(exported, tmp_path, 3.0, ("--silent-after", "0.5"), {"time_limit_s": None})
     latency = _first_damping_after(record, record["last_published"])
     print(f"udp: damping {latency * 1000:.1f} ms after the peer's last message")

@@ -16,7 +16,6 @@ from arrl.deploy import load_export
 from arrl.deploy.robot_side import LEG_FIELDS, RobotSideParams
 from arrl.model.params import LEG_NAMES
 
-from test_export import exported  # noqa: F401
 
 CONTROLLER = Path(__file__).parents[1] / "robot_side" / "cheetah_software" / "ArrlBridge_Controller"
 DRIVER = Path(__file__).parent / "robot_side" / "safety_driver.cpp"
@@ -35,7 +34,7 @@ def driver(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def params(exported) -> RobotSideParams:  # noqa: F811
+def params(exported) -> RobotSideParams:
     return RobotSideParams.from_export(load_export(exported[1]).spec, "quadruped", stand_seconds=1.0)
 
 
@@ -151,7 +150,7 @@ def test_damps_on_an_out_of_limit_command(driver, params, fault, command):
     assert f"out-of-limit command" in log and fault in log
 
 
-def test_the_yaml_sets_every_user_parameter_the_controller_declares(exported, tmp_path):  # noqa: F811
+def test_the_yaml_sets_every_user_parameter_the_controller_declares(exported, tmp_path):
     out = tmp_path / "arrl-bridge.yaml"
     assert main(["robot-params", str(exported[1]), "--out", str(out), "--stance", "quadruped"]) == 0
     text = out.read_text()
@@ -166,6 +165,6 @@ def test_the_yaml_sets_every_user_parameter_the_controller_declares(exported, tm
             assert [float(v) for v in values] == list(getattr(params, name)[3 * i: 3 * i + 3])
 
 
-def test_robot_params_refuses_a_bad_output_with_one_line(exported, tmp_path, capsys):  # noqa: F811
+def test_robot_params_refuses_a_bad_output_with_one_line(exported, tmp_path, capsys):
     assert main(["robot-params", str(exported[1]), "--out", str(tmp_path / "params.txt")]) == 2
     assert "must end with .yaml" in capsys.readouterr().err

@@ -12,7 +12,6 @@ from arrl.cli.main import build_parser, main
 from arrl.deploy.spec import DeploySpec
 from arrl.experiments.transition import TransitionRunConfig, run_transition
 from arrl.robots import DEFAULT_ROBOT, get_robot, robot_names, robot_params
-from test_export import exported  # noqa: F401  (the tiny exported run)
 
 TOY = str(Path(__file__).parent / "data" / "toy_robot")  # the Mini Cheetah with every length x 1.2
 
@@ -59,7 +58,7 @@ def test_an_unknown_robot_is_refused_in_one_line(argv, capsys):
     assert "\n" not in err and "unknown robot 'no_such_robot'" in err and "mini_cheetah" in err
 
 
-def test_a_run_and_its_export_record_their_robot_and_refuse_another(exported, tmp_path, capsys):  # noqa: F811
+def test_a_run_and_its_export_record_their_robot_and_refuse_another(exported, tmp_path, capsys):
     run, export = exported
     assert json.loads((run / "config.json").read_text())["robot"] == DEFAULT_ROBOT
     assert json.loads((export / "deploy.json").read_text())["robot"] == DEFAULT_ROBOT
@@ -77,7 +76,7 @@ def test_a_run_and_its_export_record_their_robot_and_refuse_another(exported, tm
     assert not (tmp_path / "export").exists() and not (tmp_path / "p.yaml").exists()
 
 
-def test_an_export_from_before_robots_were_named_is_the_default_robots(exported):  # noqa: F811
+def test_an_export_from_before_robots_were_named_is_the_default_robots(exported):
     data = json.loads((exported[1] / "deploy.json").read_text())
     del data["robot"]
     assert DeploySpec.from_dict(data).robot == DEFAULT_ROBOT

@@ -18,28 +18,7 @@ import pytest
 from arrl.learning.config import TrainConfig, applicable, resolve_config
 from arrl.learning.rundir import RunError
 from arrl.learning.trainer import Trainer
-
-EPISODE = 60  # steps per tiny episode (20 s in the real setting)
-TINY = {
-    "steps": 360,
-    "eval_every": 180,
-    "checkpoint_every": 180,
-    "eval_episodes": 1,
-    "episodes_per_update": 2,
-    "optimiser_warmup_episodes": 0,
-    "optimiser_budget": 30,
-    "video_seconds": 0,
-    "rl": {"learning_starts": 60, "batch_size": 16, "net_arch": (8, 8), "buffer_size": 2000},
-    "env_kwargs": {"max_steps": EPISODE},
-}
-
-
-def tiny(**changes) -> TrainConfig:
-    family = changes.get("agent", TrainConfig.agent), changes.get("optimiser", TrainConfig.optimiser)
-    merged = {**applicable(TINY, *family), **changes}  # TINY's ARRL-only values left out, as a preset's
-    merged["rl"] = {**TINY["rl"], **changes.get("rl", {})}
-    return TrainConfig(**merged)
-
+from runs import EPISODE, TINY, tiny  # noqa: F401  (the tiny budget every training test starts from)
 
 def read(path: Path) -> list[dict]:
     with open(path, newline="") as f:

@@ -11,7 +11,7 @@ from arrl.learning.config import TrainConfig
 from arrl.learning.trainer import Trainer
 from arrl.learning.vec_env import GroupedVecEnv, make_vec_env
 
-from test_train import tiny
+from runs import tiny
 
 
 def _env():
