@@ -112,3 +112,10 @@ def test_the_go1_demo_runs_every_mode_on_seeds_0_to_4():
     results = [run_demo(DemoConfig(seed=seed, robot="go1")) for seed in range(5)]
     assert all(r["success"] for r in results)
     assert all(r["phases"]["walk"]["distance"] > 3.0 for r in results)
+
+
+def test_a_gait_beyond_the_go1s_measured_envelope_is_refused(capsys):
+    from arrl.cli.main import main
+
+    assert main(["trot", "--robot", "go1", "--gait", "bound", "--vx", "1.5"]) == 2
+    assert "vx of the bound on the go1 must be in [0, 1] m/s" in capsys.readouterr().err

@@ -23,6 +23,7 @@ from typing import Callable
 
 import numpy as np
 
+from arrl.robots import definition_of
 from arrl import limits
 from arrl.modes.machine import Kneel, StandUp, StopTrot, Trot, Walk
 from arrl.sim.profiles import PUSH_SECONDS
@@ -177,7 +178,7 @@ class PlaySession:
                 vx, _, yaw = self.command
                 if action in COMMAND_STEPS:
                     d_vx, d_yaw = COMMAND_STEPS[action]
-                    vx = limits.QUAD_GAIT_VX[cfg.gait].clip(vx + d_vx * cfg.speed_step)
+                    vx = definition_of(self.sim.params).gait_limit(cfg.gait).clip(vx + d_vx * cfg.speed_step)
                     yaw = limits.TROT_YAW_RATE.clip(yaw + d_yaw * cfg.yaw_step)
                 elif np.any(self.command != 0):  # start_stop: stop, remembering the command
                     self._last_speed, vx, yaw = vx, 0.0, 0.0

@@ -20,7 +20,7 @@ from arrl import limits
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
 from arrl.controllers.mpc.srb import euler_zyx
 from arrl.sim.render import FrameClock
-from arrl.robots import DEFAULT_ROBOT, robot_params
+from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
 
@@ -68,8 +68,10 @@ class TrotConfig:
             raise ValueError(f"transient ({self.transient} s) must be shorter than seconds ({self.seconds} s)")
         if self.perturbation < 0 or self.push < 0 or not self.push_duration > 0:
             raise ValueError("perturbation and push must be >= 0, push_duration > 0")
-        for name, limit in (("vx", limits.QUAD_GAIT_VX[self.gait]), ("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE),
-                            ("push", limits.PUSH), ("seconds", limits.SIM_SECONDS)):
+        robot = get_robot(self.robot)
+        robot.gait_limit(self.gait).check(f"vx of the {self.gait} on the {robot.name}", self.vx)
+        for name, limit in (("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE), ("push", limits.PUSH),
+                            ("seconds", limits.SIM_SECONDS)):
             limit.check(name, getattr(self, name))
         if self.recovery_window > self.seconds / 2:
             raise ValueError("recovery_window must be at most half the run")

@@ -17,6 +17,7 @@ where a caller gives none, it drives :data:`DEFAULT_ROBOT`. This module imports 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.util
 import sys
@@ -51,11 +52,20 @@ class RobotDefinition:
     locomotion: Any  # LocomotionConfig of the convex-MPC quadruped mode
     transition: Any  # TransitionConfig of both transitions
     controller: Any  # BaseControllerConfig of pi_theta' (stance, front legs, PD gains)
+    # forward command per four-legged gait it was measured to track (`arrl quad-envelope`); None:
+    # arrl.limits.QUAD_GAIT_VX, the Mini Cheetah's
+    gait_vx: dict | None = None
     folder: Path | None = None  # set by get_robot
 
     @property
     def name(self) -> str:
         return self.params.name
+
+    def gait_limit(self, gait: str):
+        """The forward command a four-legged gait takes on this robot (an arrl.limits.Limit)."""
+        from arrl import limits
+
+        return (self.gait_vx or limits.QUAD_GAIT_VX)[gait]
 
     @property
     def theta_dir(self) -> Path:
@@ -139,8 +149,7 @@ def get_robot(robot: str = DEFAULT_ROBOT) -> RobotDefinition:
     definition = _module(robot, "robot").ROBOT
     if not isinstance(definition, RobotDefinition):
         raise ValueError(f"robot {robot!r}: robot.py must define ROBOT, a RobotDefinition")
-    return RobotDefinition(definition.params, definition.locomotion, definition.transition,
-                           definition.controller, _folder(robot)[1])
+    return dataclasses.replace(definition, folder=_folder(robot)[1])
 
 
 DEFAULT_PARAMS = robot_params(DEFAULT_ROBOT)  # the machinery's robot where a caller names none
