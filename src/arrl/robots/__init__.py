@@ -18,6 +18,7 @@ where a caller gives none, it drives :data:`DEFAULT_ROBOT`. This module imports 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib
 import importlib.util
 import sys
@@ -82,7 +83,7 @@ def _folder(robot: str) -> tuple[str, Path]:
     path = Path(robot).expanduser()
     if (path / "params.py").is_file():
         path = path.resolve()
-        return f"arrl_robot_{abs(hash(str(path)))}", path
+        return f"arrl_robot_{hashlib.sha1(str(path).encode()).hexdigest()[:12]}", path  # one name per folder
     raise ValueError(f"unknown robot {robot!r}: choose from {', '.join(robot_names())}, "
                      f"or give the path of a robot's folder (docs/robots.md)")
 
