@@ -104,3 +104,14 @@ def test_a_perturbed_copy_keeps_its_robot():
     assert BipedalWalkConfig(params=heavy).robot_params.body.mass == 4.0
     with pytest.raises(ValueError, match="params are the mini_cheetah's"):
         BipedalWalkConfig(robot=TOY, params=heavy)
+
+
+def test_a_sweep_takes_its_robot_and_refuses_a_contradiction(tmp_path):
+    from arrl.experiments.sweep.grid import load_spec
+
+    spec = load_spec("docs/results/reduced-grid.toml", robot="go1")
+    assert all(spec.trial_overrides(trial)["robot"] == "go1" for trial in spec.trials())
+    grid = tmp_path / "grid.toml"
+    grid.write_text('grid = "paper"\n[overrides]\nrobot = "mini_cheetah"\n')
+    with pytest.raises(ValueError, match="contradicts robot 'go1'"):
+        load_spec(str(grid), robot="go1")
