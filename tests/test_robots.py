@@ -109,7 +109,7 @@ def test_a_perturbed_copy_keeps_its_robot():
 def test_a_sweep_takes_its_robot_and_refuses_a_contradiction(tmp_path):
     from arrl.experiments.sweep.grid import load_spec
 
-    spec = load_spec("docs/results/reduced-grid.toml", robot="go1")
+    spec = load_spec(str(Path(__file__).parents[1] / "docs" / "results" / "reduced-grid.toml"), robot="go1")
     assert all(spec.trial_overrides(trial)["robot"] == "go1" for trial in spec.trials())
     grid = tmp_path / "grid.toml"
     grid.write_text('grid = "paper"\n[overrides]\nrobot = "mini_cheetah"\n')
