@@ -32,7 +32,8 @@ import tempfile
 
 from arrl.envs.episodes import run_episodes
 from arrl.learning.config import resolve_config
-from arrl.learning.trainer import EVAL_SEED_OFFSET, Trainer, make_env
+from arrl.envs.run import make_env
+from arrl.learning.trainer import EVAL_SEED_OFFSET, Trainer
 
 LOOPS = {
     "single_td3": ({"agent": "td3", "n_envs": 1,

@@ -10,7 +10,8 @@ from arrl.cli.main import main
 from arrl.envs.bipedal import BipedalWalkConfig
 from arrl.learning.config import (ARRL_DEFAULTS, FAMILY_DEFAULTS, FAMILY_FIXED, PRESETS, TrainConfig, TrainEnvConfig,
                                   applicable, resolve_config)
-from arrl.learning.trainer import Trainer, make_env
+from arrl.envs.run import make_env
+from arrl.learning.trainer import Trainer
 
 FAMILIES = {"arrl": ("td3", "cmaes"), "rl": ("sac", "none"), "bb": ("none", "cmaes")}
 # null in config.json only for what a family lacks, or an option that is off

@@ -25,7 +25,7 @@ def _env_episode(run, profile, seed, steps=1000):
     """The training env's episode of the run's best policy: actions, observations, result."""
     from arrl.envs.episodes import run_episode as env_episode
     from arrl.experiments.policy import load_best
-    from arrl.learning.trainer import make_env
+    from arrl.envs.run import make_env
 
     config, _, policy = load_best(run)
     env = make_env(replace(config, env_kwargs={**config.env_kwargs.to_dict(), "max_steps": steps}), profile)

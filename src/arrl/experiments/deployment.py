@@ -159,7 +159,7 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
     """
     from arrl.envs.episodes import run_episodes
     from arrl.experiments.export import deploy_spec
-    from arrl.learning.trainer import make_env
+    from arrl.envs.run import make_env
     from arrl.sim.profiles import evaluation_profiles
 
     profiles = list(evaluation_profiles() if profiles is None else profiles)

@@ -8,7 +8,7 @@ import numpy as np
 
 from arrl.learning.config import TrainConfig, read_config_fields
 from arrl.learning.rundir import read_json
-from arrl.learning.trainer import make_env
+from arrl.envs.run import make_env
 
 
 def load_run_config(run: str | Path) -> TrainConfig:

@@ -44,6 +44,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from arrl.controllers.base_controller import THETA_NAMES, mid_theta, random_theta, theta_bounds
 from arrl.envs.episodes import run_episode, run_episodes, sb3_policy, settle_sweep
+from arrl.envs.run import make_env
 from arrl.learning.agents import freeze_actor, make_agent, resolve_agent_class
 from arrl.learning.config import TrainConfig
 from arrl.learning.optimisers import ThetaOptimiser
@@ -70,28 +71,6 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.exit_code = 128 + signum
         super().__init__(f"{signal.Signals(signum).name}: stopped after writing checkpoint {checkpoint.name}; "
                          f"continue with: arrl train --resume --out {checkpoint.parent.parent}")
-
-
-def make_env(config: TrainConfig, profile: str | None = None, training: bool = False):
-    """The bipedal env of a run (base controller off for pure RL) on ``profile`` (default: the training one).
-
-    ``training``: an RL-phase training env, the only one with the run's ``progressive_starts``;
-    every other (evaluation, black-box episodes, deployment's direct rows) starts at full weight.
-    """
-    from arrl.envs.bipedal import BipedalWalkEnv
-
-    options = config.env_kwargs.to_dict()
-    if not training:
-        options["progressive_starts"] = 0.0
-    return BipedalWalkEnv(
-        robot=config.robot,
-        gait=config.gait,
-        base_controller=config.family != "rl",
-        residual_scale=config.residual_scale,
-        residual_form=config.residual_form,
-        profile=config.profile if profile is None else profile,
-        **options,
-    )
 
 
 def spread_settles(settles: range, count: int) -> list[int]:
