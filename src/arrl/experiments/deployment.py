@@ -71,7 +71,7 @@ def _spec_with_theta(spec, theta):
 def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, seed: int,
                          progressive: ProgressiveConfig = ProgressiveConfig()) -> dict:
     """:func:`~arrl.experiments.evaluate.evaluate_run`'s report with every row deployed progressively."""
-    from arrl.experiments.evaluate import ROW_FIELDS, _difference
+    from arrl.experiments.report_rows import row as figures, run_report
     from arrl.experiments.export import deploy_spec
     from arrl.experiments.policy import initial_theta, load_best, load_run_config
 
@@ -84,7 +84,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
     def row(theta_row, with_policy: bool) -> dict:
         summary = deployed_episodes(_spec_with_theta(spec, theta_row), policy if with_policy else None, profile,
                                     episodes, seed, progressive)
-        return {**{k: summary[k] for k in ROW_FIELDS}, "stops": summary["stops"],
+        return {**figures(summary), "stops": summary["stops"],
                 "falls_after_ramps": summary["falls_after_ramps"], "full_weight_steps": summary["full_weight_steps"]}
 
     rows = {"policy": row(theta, True)}
@@ -92,16 +92,8 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
     for name, main_phase in (("main_phase_start", True), ("initial_theta", False)):
         start = initial_theta(run, main_phase=main_phase)
         rows[name] = rows["theta_alone"] if np.array_equal(start, theta) else row(start, False)
-    return {
-        "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
-        "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
-        "profile": profile, "episodes": episodes, "seed": seed, "deployment": "progressive",
-        **_schedule_fields(progressive),
-        **rows,
-        "residual_share": _difference(rows["policy"], rows["theta_alone"]),
-        "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
-        "beats_initial_theta": bool(rows["policy"]["mean_return"] > rows["initial_theta"]["mean_return"]),
-    }
+    return run_report(run, config, profile, episodes, seed, rows,
+                      before={"deployment": "progressive", **_schedule_fields(progressive)})
 
 
 def _source(path: Path):

@@ -24,15 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from arrl.envs.episodes import run_episodes, sb3_policy
+from arrl.experiments.report_rows import row as _row
+from arrl.experiments.report_rows import run_report
 from arrl.limits import FRESH_EPISODE_SEED as DEFAULT_SEED
 
-ROW_FIELDS = ("mean_return", "std_return", "mean_distance", "min_distance", "falls", "mean_steps", "min_steps",
-              "returns", "distances", "fell")
 FRICTION_BANDS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)  # lower edges of the bands of falls_by_friction (the last is open)
-
-
-def _row(summary: dict) -> dict:
-    return {k: summary[k] for k in ROW_FIELDS}
 
 
 def falls_by_friction(fell, friction, bands=FRICTION_BANDS) -> list[dict]:
@@ -49,11 +45,6 @@ def falls_by_friction(fell, friction, bands=FRICTION_BANDS) -> list[dict]:
             out.append({"low": low, "high": bands[i + 1] if i + 1 < len(bands) else None,
                         "episodes": int(members.sum()), "falls": int(fell[members].sum())})
     return out
-
-
-def _difference(a: dict, b: dict) -> dict:
-    return {"return": a["mean_return"] - b["mean_return"], "distance": a["mean_distance"] - b["mean_distance"],
-            "falls": a["falls"] - b["falls"]}
 
 
 def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5, seed: int = DEFAULT_SEED,
@@ -95,16 +86,8 @@ def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5,
     by_friction = {}
     if len(set(friction)) > 1:
         by_friction = {name: falls_by_friction(row["fell"], friction) for name, row in rows.items()}
-    return {
-        "run": str(run), "family": config.family, "agent": config.agent, "optimiser": config.optimiser,
-        "gait": config.gait, "residual_form": config.residual_form, "trained_on": config.profile,
-        "profile": profile, "episodes": episodes, "seed": seed, "ground_friction": friction,
-        **rows,
-        "falls_by_friction": by_friction,
-        "residual_share": _difference(rows["policy"], rows["theta_alone"]),
-        "rl_phase_gain": _difference(rows["policy"], rows["main_phase_start"]),
-        "beats_initial_theta": bool(rows["policy"]["mean_return"] > rows["initial_theta"]["mean_return"]),
-    }
+    return run_report(run, config, profile, episodes, seed, rows, before={"ground_friction": friction},
+                      after={"falls_by_friction": by_friction})
 
 
 def evaluation_table(report: dict) -> list[tuple]:
