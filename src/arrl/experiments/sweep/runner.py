@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Callable
 
 from arrl.experiments.sweep.grid import SweepSpec, Trial
-from arrl.learning.rundir import RunLock, atomic_write_json
+from arrl.learning.rundir import RunLock, atomic_write_bytes, atomic_write_json
 
 MANIFEST = "sweep.json"
 ATTEMPTS_PER_RUN = 2  # a failing trial is tried once more in the same sweep
@@ -368,9 +368,7 @@ def _prepare(root: Path, spec: SweepSpec, trial: Trial, entry: dict, overrides_j
     entry["args"] = args
     if not paths.config.exists() or paths.config.read_text() != overrides_json:
         paths.config.parent.mkdir(parents=True, exist_ok=True)
-        atomic = paths.config.with_name(f".{paths.config.name}.tmp")
-        atomic.write_text(overrides_json)
-        os.replace(atomic, paths.config)
+        atomic_write_bytes(paths.config, overrides_json.encode())
 
 
 # --- the sweep -----------------------------------------------------------------------------
