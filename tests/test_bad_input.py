@@ -172,6 +172,18 @@ CASES = [
     ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--episodes", "1e8"),
     ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--seed", "-1"),
     ("sim2real", "{root}", "--profile", "nominal", "--out", "{root}/s2", "--workers", "0"),
+    # the other commands: a missing source, a bad option
+    ("quad-envelope", "--speeds", "fast"),
+    ("quad-envelope", "--speeds", "0.5,9"),
+    ("quad-envelope", "--gait", "hop"),
+    ("transition-search", "--field", "nosuch=0:1", "--out", "{root}/ts.json"),
+    ("transition-search", "--field", "squat_knee=1:0", "--out", "{root}/ts.json"),
+    ("transition-search", "--field", "squat_knee=-2.1:-1.9"),
+    ("play", "--seconds", "0"),
+    ("export", "--run", "{missing}", "--out", "{root}/e1"),
+    ("deploy", "{missing}"),
+    ("robot-params", "{missing}", "--out", "{root}/p.yaml"),
+    ("report", "{missing}", "--out", "{root}/r1"),
     # robots: a name that is none, a folder without a parameter set, a file, a run of another robot
     ("model", "--robot", ""),
     ("trot", "--robot", "{empty}"),
@@ -234,10 +246,13 @@ def test_the_line_names_the_key_and_its_file(files, capsys, argv):
         assert not (files["root"] / made).exists(), made
 
 
-def test_enough_cases():
-    assert len(CASES) >= 40
-    assert {c[0] for c in CASES} >= {"model", "render", "stand", "trot", "transition", "gaits", "rollout",
-                                     "gait-search", "train", "evaluate", "demo", "sweep", "deployment-table", "sim2real"}
+def test_every_command_is_in_the_battery():
+    """A new command without a bad-input case here fails (its malformed-file cases may live in
+    test_bad_export.py and test_bad_runs.py; its missing-source case lives here)."""
+    from arrl.cli.main import build_parser
+
+    commands = next(a for a in build_parser()._actions if a.dest == "command").choices
+    assert set(commands) - {case[0] for case in CASES} == set()
 
 
 def test_options_name_themselves(files, capsys):
