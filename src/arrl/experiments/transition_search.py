@@ -26,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from arrl.experiments.transition import START_STANCE
 from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
+from arrl.learning.rundir import atomic_write_bytes
 from arrl.model.builder import ModelOptions
 from arrl.modes.transition import (
     TransitionConfig,
@@ -41,7 +43,6 @@ from arrl.sim.sim_robot import SimRobot
 from arrl.sim.stance import settle_in_stance
 
 DIRECTIONS = {"biped": ("biped",), "quad": ("quad",), "both": ("biped", "quad")}
-START_STANCE = {"biped": "quadruped", "quad": "biped"}  # target -> the stance it starts from
 FAILED_RUN = 1.0  # fitness of one failed run: any failure outweighs every duration and margin
 MAX_DURATION = 60.0  # s, longer than any transition: the duration term's scale
 MARGIN_CLIP = 0.2  # m, |CoM margin| counted at most this (a fall's is -inf)
@@ -273,5 +274,5 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
         "config": {**asdict(config), "fields": [str(f) for f in config.fields]},
     }
     if out is not None:
-        Path(out).write_text(json.dumps(record, indent=2) + "\n")
+        atomic_write_bytes(Path(out), (json.dumps(record, indent=2) + "\n").encode())  # a crash leaves no half file
     return record
