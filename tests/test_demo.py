@@ -54,6 +54,7 @@ def test_cli_demo_walks_with_a_trained_run(tmp_path, capsys, monkeypatch):
     """The main job's path: ``arrl train``'s run folder, then ``arrl demo --policy RUN``."""
     from arrl.cli.main import main
     from arrl.envs import episodes
+    from arrl.experiments import policy as policy_module
     from arrl.learning.config import TrainConfig
     from arrl.learning.trainer import Trainer
 
@@ -69,7 +70,7 @@ def test_cli_demo_walks_with_a_trained_run(tmp_path, capsys, monkeypatch):
         act = sb3_policy(model, **kwargs)
         return lambda obs: observations.append(obs) or act(obs)
 
-    monkeypatch.setattr(episodes, "sb3_policy", watched)
+    monkeypatch.setattr(policy_module, "sb3_policy", watched)  # where the demo's walker looks it up
     code = main(["demo", "--policy", str(run), "--walk-seconds", "1", "--json"])
     result = json.loads(capsys.readouterr().out)
     print({name: phase["success"] for name, phase in result["phases"].items()})

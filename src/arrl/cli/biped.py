@@ -5,12 +5,14 @@ from __future__ import annotations
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, robot_or_default, with_limit, writable_path
 
-from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, THETA_RANGES
+from arrl.controllers.base_controller import as_theta, DEFAULT_THETA_RANGES, THETA_RANGES
 from arrl.controllers.gaits import GAITS
-from arrl.experiments.gait_search import GaitSearchConfig
-from arrl.experiments.rollout import NOISE_KINDS
+from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
+from arrl.experiments.rollout import NOISE_KINDS, params_robot, read_params, read_params_file, RolloutConfig, run_rollout, write_params_file
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
+from arrl.experiments.gait_figure import plot_gaits
+from arrl.robots import check_robot, robot_params
 
 GAIT_CHOICES = (*GAITS, "none")  # "none": the base controller's balance alone, no gait
 SEARCH = GaitSearchConfig()  # the defaults of `arrl gait-search`
@@ -73,9 +75,7 @@ def register(subparsers) -> None:
 
 def cmd_gaits(args) -> int:
     out = writable_path(args.out, (".png",))
-    from arrl.experiments.gait_figure import plot_gaits
 
-    from arrl.robots import robot_params
 
     drawn = plot_gaits(out, robot_params(robot_or_default(args)))
     emit({"out": str(out), "gaits": drawn}, args.json, title="gait foot paths")
@@ -84,14 +84,11 @@ def cmd_gaits(args) -> int:
 
 def cmd_rollout(args) -> int:
     video = str(writable_path(args.video, (".mp4",))) if args.video else None
-    from arrl.experiments.rollout import RolloutConfig, params_robot, read_params, run_rollout
 
     theta = None
     gait = args.gait
     env_kwargs = {"profile": args.profile, "robot": robot_or_default(args)}
     if args.params:
-        from arrl.robots import check_robot
-
         file_gait, theta, env_kwargs["gait_ranges"] = read_params(args.params)
         env_kwargs["robot"] = params_robot(args.params)
         check_robot(args.robot, env_kwargs["robot"], f"params file {args.params!r}")
@@ -111,15 +108,10 @@ def cmd_rollout(args) -> int:
 
 def cmd_gait_search(args) -> int:
     out = writable_path(args.out, (".json",))
-    from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
-    from arrl.experiments.rollout import read_params_file, write_params_file
 
     theta0 = None
     robot = robot_or_default(args)
     if args.start:  # any gait's theta' that lies in this gait's ranges may start the search
-        from arrl.controllers.base_controller import as_theta
-        from arrl.experiments.rollout import params_robot
-        from arrl.robots import check_robot
 
         try:
             check_robot(robot, params_robot(args.start), f"--from {args.start}")

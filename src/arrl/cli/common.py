@@ -12,6 +12,9 @@ import tempfile
 from pathlib import Path
 
 from arrl.limits import Limit
+from arrl import limits
+from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
+from arrl.robots import DEFAULT_ROBOT, robot_params
 
 USAGE_ERROR = 2
 
@@ -82,7 +85,6 @@ def robot_option(value: str) -> str:
     """An argparse type for ``--robot``: a robot's name or a robot folder's path, checked at once."""
     import argparse
 
-    from arrl.robots import robot_params
 
     try:
         robot_params(value)
@@ -98,8 +100,6 @@ def add_robot_option(parser) -> None:
 
 
 def robot_or_default(args) -> str:
-    from arrl.robots import DEFAULT_ROBOT
-
     return args.robot or DEFAULT_ROBOT
 
 
@@ -169,8 +169,6 @@ def emit(result: dict, as_json: bool, title: str = "") -> None:
 def add_progressive_options(parser) -> None:
     """``--start-delay S`` and ``--back-off R`` of the commands that deploy progressively
     (:class:`ProgressiveConfig`'s ``start_delay_s`` and ``back_off_rate``)."""
-    from arrl import limits
-    from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
 
     parser.add_argument("--start-delay", type=bounded(limits.START_DELAY), metavar="S",
                         help=with_limit(f"with --progressive: s of PD balance alone before A ramps (default "
@@ -185,8 +183,6 @@ def add_progressive_options(parser) -> None:
 
 def progressive_config(args):
     """The progressive deployment of ``--progressive`` / ``--start-delay`` / ``--back-off`` (None: direct deployment)."""
-    from arrl.modes.progressive import ProgressiveConfig
-
     given = {field: value for field, value in (("start_delay_s", args.start_delay), ("back_off_rate", args.back_off))
              if value is not None}
     if not getattr(args, "progressive", True):

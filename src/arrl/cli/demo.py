@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from arrl import limits
 from arrl.cli.common import bounded, emit, with_limit, writable_path
+from arrl.experiments.demo import DemoConfig, run_demo
 
 
 def register(subparsers) -> None:
@@ -26,7 +27,6 @@ def register(subparsers) -> None:
 def cmd_demo(args) -> int:
     video = writable_path(args.video, (".mp4",)) if args.video else None
     figure = writable_path(args.figure, (".png",)) if args.figure else None
-    from arrl.experiments.demo import DemoConfig, run_demo
 
     import sys
 

@@ -10,6 +10,15 @@ from arrl import limits
 from arrl.cli.common import (CliError, add_bounded, add_progressive_options, emit, progressive_config,
                              writable_folder, writable_path)
 from arrl.robots import check_robot, robot_params
+from arrl.deploy import DeployController, load_export, SafetyConfig
+from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot
+from arrl.deploy.loop import run_episode, run_realtime
+from arrl.deploy.robot_side import RobotSideParams
+from arrl.deploy.sim import SimulatedRobot
+from arrl.experiments.deployment import deployment_table, table_markdown
+from arrl.experiments.export import export_run
+from arrl.experiments.policy import load_run_config
+from arrl.experiments.rollout import params_robot
 
 EXPORT_ROOM_BYTES = 10_000_000  # an export is a (128, 128) MLP and two JSON files: well under 1 MB
 
@@ -83,11 +92,9 @@ def register(subparsers) -> None:
 def cmd_export(args) -> int:
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
-    from arrl.experiments.policy import load_run_config
 
     check_robot(args.robot, load_run_config(args.run).robot, f"run {args.run!r}")
     writable_folder(args.out, "--out", room_bytes=EXPORT_ROOM_BYTES)
-    from arrl.experiments.export import export_run
 
     manifest = export_run(args.run, args.out, command=" ".join(["arrl", *sys.argv[1:]]) if sys.argv[1:] else None)
     summary = {"out": args.out, **{f"sha256 {k}": v["sha256"] for k, v in manifest["files"].items()},
@@ -97,8 +104,6 @@ def cmd_export(args) -> int:
 
 
 def cmd_deploy(args) -> int:
-    from arrl.deploy import DeployController, SafetyConfig, load_export
-
     if args.target == "lcm" and args.profile:
         raise CliError("--profile is for --target sim (a real robot has no profile)")
     lcm_options = {"--lcm-url": args.lcm_url, "--command-channel": args.command_channel,
@@ -112,8 +117,6 @@ def cmd_deploy(args) -> int:
     safety = SafetyConfig(time_limit_s=seconds)
     controller = DeployController(spec, export.policy, progressive_config(args), safety)
     if args.target == "sim":
-        from arrl.deploy.loop import run_episode
-        from arrl.deploy.sim import SimulatedRobot
 
         max_steps = None
         if seconds is not None:  # the time limit, then the whole graceful stop
@@ -127,8 +130,6 @@ def cmd_deploy(args) -> int:
                "fault": result["fault"], "clipped_values": result["clipped"]}
         emit(out, args.json, title=f"deploy {args.export}")
         return 0
-    from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot
-    from arrl.deploy.loop import run_realtime
 
     chosen = {"url": args.lcm_url, "command_channel": args.command_channel, "data_channel": args.data_channel,
               "state_channel": args.state_channel}
@@ -147,8 +148,6 @@ def cmd_deploy(args) -> int:
 
 
 def cmd_robot_params(args) -> int:
-    from arrl.deploy import load_export
-    from arrl.deploy.robot_side import RobotSideParams
 
     out = writable_path(args.out, (".yaml", ".yml"))
     export = load_export(args.export)
@@ -164,13 +163,10 @@ def cmd_deployment_table(args) -> int:
         if not Path(source).exists():
             raise CliError(f"{source!r} does not exist (give run folders or theta' JSON files)")
     if args.robot is not None:
-        from arrl.experiments.policy import load_run_config
-        from arrl.experiments.rollout import params_robot
 
         for source in args.sources:
             made_on = load_run_config(source).robot if Path(source).is_dir() else params_robot(source)
             check_robot(args.robot, made_on, repr(source))
-    from arrl.experiments.deployment import deployment_table, table_markdown
 
     start = time.perf_counter()
 

@@ -7,11 +7,10 @@ import sys
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, with_limit
 from arrl.controllers.mpc.gait import GAITS
+from arrl.experiments.play import KEY_HELP, play, PlayConfig
 
 
 def register(subparsers) -> None:
-    from arrl.experiments.play import KEY_HELP
-
     keys = "; ".join(f"{key}: {what}" for key, what in KEY_HELP)
     p = subparsers.add_parser(
         "play", help="watch and drive the robot live: trot, stand up, walk on two legs, kneel (needs a display)",
@@ -34,8 +33,6 @@ def register(subparsers) -> None:
 
 
 def cmd_play(args) -> int:
-    from arrl.experiments.play import PlayConfig, play
-
     config = PlayConfig(seed=args.seed, gait=args.gait, push_impulse=args.push, realtime_factor=args.realtime_factor,
                         seconds=args.seconds)
     try:

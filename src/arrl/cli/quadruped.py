@@ -5,6 +5,7 @@ from __future__ import annotations
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
 from arrl.controllers.mpc.gait import GAITS
+from arrl.experiments.trot import run_trot, speed_envelope, TrotConfig
 
 
 def register(subparsers) -> None:
@@ -63,7 +64,6 @@ def _speeds(text: str) -> tuple[float, ...]:
 def cmd_envelope(args) -> int:
     import sys
 
-    from arrl.experiments.trot import speed_envelope
 
     result = speed_envelope(args.gait, args.speeds, args.seconds, args.seed,
                             log=lambda line: print(f"envelope: {line}", file=sys.stderr, flush=True),
@@ -88,7 +88,6 @@ def _gait_change(text: str) -> tuple[float, str]:
 
 def cmd_trot(args) -> int:
     video = str(writable_path(args.video, (".mp4",))) if args.video else None
-    from arrl.experiments.trot import TrotConfig, run_trot
 
     transient = min(2.0, args.seconds / 2)
     config = TrotConfig(gait=args.gait, robot=robot_or_default(args), gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy,

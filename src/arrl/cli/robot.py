@@ -6,6 +6,12 @@ import dataclasses
 
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
+from arrl.experiments.stand import run_stand, StandConfig
+from arrl.model.builder import model_summary
+from arrl.model.poses import stance
+from arrl.robots import robot_params, robot_sources
+from arrl.sim.render import Renderer, save_png
+from arrl.sim.simulator import Simulator
 
 POSES = ("quadruped", "biped")
 
@@ -34,8 +40,6 @@ def register(subparsers) -> None:
 
 
 def cmd_model(args) -> int:
-    from arrl.model.builder import model_summary
-    from arrl.robots import robot_params, robot_sources
 
     robot = robot_or_default(args)
     params = robot_params(robot)
@@ -47,11 +51,7 @@ def cmd_model(args) -> int:
 
 def cmd_render(args) -> int:
     out = writable_path(args.out, (".png",))
-    from arrl.model.poses import stance
-    from arrl.sim.render import Renderer, save_png
-    from arrl.sim.simulator import Simulator
 
-    from arrl.robots import robot_params
 
     sim = Simulator(robot_params(robot_or_default(args)))
     pose = stance(args.pose, sim.params)
@@ -63,8 +63,6 @@ def cmd_render(args) -> int:
 
 
 def cmd_stand(args) -> int:
-    from arrl.experiments.stand import StandConfig, run_stand
-
     config = StandConfig(mode=args.mode, robot=robot_or_default(args), seconds=args.seconds, seed=args.seed,
                          perturbation=args.perturbation)
     emit(run_stand(config), args.json, title=f"{args.mode} stance")

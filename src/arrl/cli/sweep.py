@@ -8,6 +8,12 @@ from pathlib import Path
 from arrl import limits
 from arrl.cli.common import CliError, add_bounded, emit
 from arrl.learning.config import PRESETS
+from arrl.experiments.policy import load_run_config
+from arrl.experiments.sweep.grid import load_spec
+from arrl.experiments.sweep.report import write_report
+from arrl.experiments.sweep.runner import Paths, run_sweep, SweepInterrupted, SweepOptions, train_argv
+from arrl.experiments.sweep.sim2real import sim2real
+from arrl.robots import check_robot
 
 
 def _folder(value: str, what: str, must_exist: bool = False) -> Path:
@@ -86,16 +92,12 @@ def _check_sweep_robot(robot: str | None, sweep) -> None:
     """``--robot``, if given, must be the robot of every trial of the sweep."""
     if robot is None:
         return
-    from arrl.experiments.policy import load_run_config
-    from arrl.robots import check_robot
 
     for config in sorted(sweep.glob("trials/*/config.json")):
         check_robot(robot, load_run_config(config.parent).robot, f"trial {config.parent.name}")
 
 
 def cmd_sweep(args) -> int:
-    from arrl.experiments.sweep.grid import load_spec
-    from arrl.experiments.sweep.runner import Paths, SweepInterrupted, SweepOptions, run_sweep, train_argv
 
     if args.address and args.backend != "ray":
         raise CliError("--address is for --backend ray")
@@ -121,8 +123,6 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from arrl.experiments.sweep.report import write_report
-
     sweep = _folder(args.sweep, "SWEEP_DIR", must_exist=True)
     _check_sweep_robot(args.robot, sweep)
     emit(write_report(sweep, _folder(args.out, "--out")), args.json, title=f"report {args.sweep}")
@@ -130,8 +130,6 @@ def cmd_report(args) -> int:
 
 
 def cmd_sim2real(args) -> int:
-    from arrl.experiments.sweep.sim2real import sim2real
-
     sweep = _folder(args.sweep, "SWEEP_DIR", must_exist=True)
     _check_sweep_robot(args.robot, sweep)
     written = sim2real(sweep, args.profile, _folder(args.out, "--out"), episodes=args.episodes, seed=args.seed,

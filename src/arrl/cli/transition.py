@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
+from arrl.experiments.transition import run_transition, TransitionRunConfig
+from arrl.experiments.transition_search import FieldBounds, run_transition_search, TransitionSearchConfig
 
 
 def register(subparsers) -> None:
@@ -27,7 +29,6 @@ def register(subparsers) -> None:
 
 def cmd_transition(args) -> int:
     video = str(writable_path(args.video, (".mp4",))) if args.video else None
-    from arrl.experiments.transition import TransitionRunConfig, run_transition
 
     config = TransitionRunConfig(to=args.to, robot=robot_or_default(args), seed=args.seed, perturbation=args.perturbation, hold_s=args.hold,
                                  video=video)
@@ -64,7 +65,6 @@ def register_search(subparsers) -> None:
 
 def cmd_transition_search(args) -> int:
     out = writable_path(args.out, (".json",))
-    from arrl.experiments.transition_search import FieldBounds, TransitionSearchConfig, run_transition_search
 
     config = TransitionSearchConfig(robot=robot_or_default(args), to=args.to,
                                     fields=tuple(FieldBounds.parse(f) for f in args.field), budget=args.budget,

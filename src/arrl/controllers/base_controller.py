@@ -16,6 +16,9 @@ limit; the default here sums them into an offset from the stance that leaks back
 keeps the original). Front knees follow the front hip (the original's piecewise-linear law);
 hind abductions hold 0. Without a gait ("none") the hind legs hold the stance: the PD-only
 controller that holds the robot after the stand-up.
+
+Why one module: pi_theta' is one law (eqs. 4-5 and the gait) with its theta' ranges and config;
+splitting the front PD from the hind gait would split one policy step across files.
 """
 
 from __future__ import annotations

@@ -47,6 +47,7 @@ from arrl.model.interface import N_JOINTS, CommandLimits, LegCommand, RobotReadi
 from arrl.model.attitude import rpy_scalar
 from arrl.model.params import HardwareMap, RobotParams
 from arrl.robots import DEFAULT_PARAMS
+from arrl.controllers.mpc.legs import LegKinematics
 
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=255"  # LCM's default multicast provider
 COMMAND_CHANNEL = "arrl_leg_command"  # what ArrlBridge_Controller listens to
@@ -123,7 +124,6 @@ class LcmRobot:
         self.control_period = config.control_period
         self.dt = config.leg_tick
         self.params = params
-        from arrl.controllers.mpc.legs import LegKinematics  # the feet of the estimate
 
         self._legs = LegKinematics(self.params)
         self.clock = clock

@@ -10,16 +10,17 @@ same numbers. Importing this module pulls in MuJoCo and gymnasium, not torch.
 
 from __future__ import annotations
 
+import numpy as np
+
 from arrl.model.interface import LegCommand, RobotReading
 from arrl.deploy.spec import DeploySpec
+from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv
 
 
 class SimulatedRobot:
     """The simulated robot of an export's env on ``profile`` (None: the profile it was trained on)."""
 
     def __init__(self, spec: DeploySpec, profile: str | None = None, max_steps: int | None = None):
-        from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv
-
         env_kwargs = dict(spec.env)
         env_kwargs.pop("progressive_starts", None)  # a training option: here the runtime's schedule rules
         if max_steps is not None:

@@ -27,6 +27,7 @@ from arrl.model.interface import CommandLimits
 from arrl.model.params import JOINT_NAMES, RobotParams
 from arrl.typed import check_fields, conform, field_types
 from arrl.robots import DEFAULT_ROBOT, robot_params
+from arrl.envs.bipedal import BipedalWalkConfig, OBSERVATION_NAMES
 
 FORMAT_VERSION = 1
 POLICY_FILE = "policy.onnx"
@@ -177,9 +178,6 @@ class DeploySpec:
     def _check_env(self, where: str) -> None:
         """The env settings the simulator robot is built with: BipedalWalkConfig fields of the right
         type, agreeing with the spec's own copy of a setting."""
-        # imported here: the env module pulls in MuJoCo, which nothing else of the schema needs
-        from arrl.envs.bipedal import BipedalWalkConfig
-
         # what the simulator robot (arrl.deploy.sim) sets from the spec's own fields, or leaves the robot's
         own = ("robot", "gait", "base_controller", "residual_scale", "residual_form", "profile", "theta", "controller",
                "params", "model_options")
@@ -235,8 +233,6 @@ def _check_torque_limits(name: str, value, params: RobotParams) -> None:
 
 def observation_names(observe_gait_state: bool) -> tuple[str, ...]:
     """The runtime's observation, in order (what the env observed in training)."""
-    from arrl.envs.bipedal import OBSERVATION_NAMES  # see _check_env
-
     return OBSERVATION_NAMES + (GAIT_STATE_NAMES if observe_gait_state else ())
 
 

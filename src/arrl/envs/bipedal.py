@@ -23,6 +23,9 @@ Reward (paper eq. 3): r = height - 0.25 max|a_front| + distance - cost_l + 0.5, 
 torso's x from the episode start paid every step (the original) and a the policy's action.
 Episodes end when |pitch - pitch_ref| > 0.65, the torso is below 0.2 m or physics diverges, and
 are truncated after 1000 steps (20 s; 10 ticks of 2 ms per step).
+
+Why one module: the env's observation, action, reward (eq. 3) and termination are one
+definition of the MDP; its config's checks sit beside the fields they check.
 """
 
 from __future__ import annotations
@@ -53,6 +56,9 @@ from arrl.model.params import RobotParams
 from arrl.model.poses import biped_stance
 from arrl.sim.sim_robot import SimRobot
 from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
+from arrl.modes.transition import stand_up
+from arrl.sim.profiles import get_profile
+from arrl.sim.render import Renderer
 
 RESET_MODES = ("stance", "transition")
 OBSERVATION_NAMES = ("roll", "pitch", "yaw", "omega_x", "omega_y", "omega_z") + STATE_JOINTS
@@ -112,7 +118,6 @@ class BipedalWalkConfig:
         object.__setattr__(self, "gait", gait)
         if self.residual_form not in RESIDUAL_FORMS:
             raise ValueError(f"residual_form must be one of {', '.join(RESIDUAL_FORMS)}, got {self.residual_form!r}")
-        from arrl.sim.profiles import get_profile
 
         get_profile(self.profile)  # an unknown name fails here, with the valid ones listed
         if self.reset_mode not in RESET_MODES:
@@ -311,8 +316,6 @@ class BipedalWalkEnv(gym.Env):
 
     def _stand_up_from_quadruped(self) -> dict:
         """Settle on four legs from a perturbed start, then the quadruped -> bipedal transition (paper section II)."""
-        from arrl.modes.transition import stand_up
-
         result = stand_up(self.sim, rng=self.np_random)
         self.robot.set_gains(*self.config.model_options.gains(self.config.robot_params))
         self.sim.command(result.final_targets)
@@ -373,8 +376,6 @@ class BipedalWalkEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            from arrl.sim.render import Renderer
-
             self._renderer = Renderer(self.sim.model)
         return self._renderer.frame(self.sim.data)
 

@@ -16,6 +16,11 @@ import numpy as np
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
 from arrl.robots import DEFAULT_ROBOT, check_robot, get_robot
 from arrl.sim.stance import settle_in_stance
+from arrl.envs.bipedal import BipedalWalkConfig, reward_terms, walk_controller
+from arrl.experiments.policy import load_best
+from arrl.experiments.rollout import params_robot, read_params
+from arrl.sim.render import FrameClock, Renderer, VideoWriter
+from arrl.sim.simulator import Simulator
 
 # the shipped default: a theta' found by `arrl gait-search` (command and figures in robots/mini_cheetah/theta/README.md)
 DEFAULT_THETA_FILE = get_robot(DEFAULT_ROBOT).theta_dir / "sine.json"  # package data
@@ -49,13 +54,9 @@ def load_walker(policy_run: str | Path | None = None, params_file: str | Path | 
     """(env config, theta', policy or None, description) from a run folder or a theta' JSON file
     (neither: the robot's shipped Sine theta'). ``robot``, if given, must be theirs (ValueError)."""
     if policy_run is not None:
-        from arrl.experiments.policy import load_best
-
         config, env, policy = load_best(policy_run, profile="nominal")  # the demo's robot is the nominal one
         check_robot(robot, config.robot, f"run {str(policy_run)!r}")
         return env.config, env.theta, policy, {"source": str(policy_run), "family": config.family, "gait": config.gait}
-    from arrl.envs.bipedal import BipedalWalkConfig
-    from arrl.experiments.rollout import params_robot, read_params
 
     path = Path(params_file) if params_file is not None else get_robot(robot or DEFAULT_ROBOT).theta_dir / "sine.json"
     gait, theta, ranges = read_params(path)
@@ -69,15 +70,11 @@ class _Recorder:
     """Timeline samples and (optionally) video frames of the one simulator."""
 
     def __init__(self, sim, video: str | Path | None, fps: int = 30):
-        from arrl.sim.render import FrameClock, VideoWriter
-
         self.sim = sim
         self.rows: list[tuple] = []
         self.video = VideoWriter(video, fps=fps)
         self._renderer = None
         if video:
-            from arrl.sim.render import Renderer
-
             self._renderer = Renderer(sim.model)
         self._frames = FrameClock(1.0 / fps)
         self.mode = MODES[0]
@@ -105,8 +102,6 @@ def demo_modes(config: DemoConfig, walker, policy=None, env_config=None) -> list
     fall criterion and its reward (paper eq. 3), as in training."""
     walk = {}
     if env_config is not None:
-        from arrl.envs.bipedal import reward_terms
-
         def reward(state, x_start, action, limit_hit):
             return sum(reward_terms(env_config, state, x_start, action, limit_hit).values())
 
@@ -124,8 +119,6 @@ def demo_modes(config: DemoConfig, walker, policy=None, env_config=None) -> list
 def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=None, video=None,
              figure=None, log=None) -> dict:
     """Run every mode on one simulator; ``log(line)`` hears each mode as it ends."""
-    from arrl.envs.bipedal import walk_controller
-    from arrl.sim.simulator import Simulator
 
     env_config, theta, policy, source = load_walker(policy_run, params_file, config.robot)
     sim = Simulator(env_config.robot_params, env_config.model_options)

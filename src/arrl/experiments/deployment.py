@@ -28,6 +28,17 @@ import numpy as np
 from arrl.deploy.controller import DeployController, SafetyConfig
 from arrl.limits import FRESH_EPISODE_SEED as TABLE_SEED
 from arrl.modes.progressive import ProgressiveConfig
+from arrl.controllers.base_controller import as_theta, theta_dict
+from arrl.deploy.loop import run_episode
+from arrl.deploy.sim import SimulatedRobot
+from arrl.envs.episodes import run_episodes, summarise
+from arrl.envs.run import make_env
+from arrl.experiments.export import deploy_spec
+from arrl.experiments.policy import initial_theta, load_best, load_run_config
+from arrl.experiments.report_rows import row as figures, run_report
+from arrl.experiments.rollout import params_robot
+from arrl.learning.config import TrainConfig
+from arrl.sim.profiles import evaluation_profiles
 
 
 def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
@@ -35,9 +46,6 @@ def deployed_episodes(spec, policy, profile: str, episodes: int, seed: int,
                       safety: SafetyConfig = SafetyConfig(time_limit_s=None), max_steps: int | None = None) -> dict:
     """``episodes`` runtime episodes from seeds seed, seed + 1, ... on ``profile``; ``policy`` None: zero residual;
     ``max_steps`` None: the spec's episode length."""
-    from arrl.deploy.loop import run_episode
-    from arrl.deploy.sim import SimulatedRobot
-    from arrl.envs.episodes import summarise
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -63,7 +71,6 @@ def _schedule_fields(progressive: ProgressiveConfig) -> dict:
 def _spec_with_theta(spec, theta):
     from dataclasses import replace
 
-    from arrl.controllers.base_controller import theta_dict
 
     return replace(spec, theta=theta_dict(theta))
 
@@ -71,9 +78,6 @@ def _spec_with_theta(spec, theta):
 def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, seed: int,
                          progressive: ProgressiveConfig = ProgressiveConfig()) -> dict:
     """:func:`~arrl.experiments.evaluate.evaluate_run`'s report with every row deployed progressively."""
-    from arrl.experiments.report_rows import row as figures, run_report
-    from arrl.experiments.export import deploy_spec
-    from arrl.experiments.policy import initial_theta, load_best, load_run_config
 
     profile = load_run_config(run).eval_profile if profile is None else profile
     config, env, policy = load_best(run, profile)
@@ -98,11 +102,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
 
 def _source(path: Path):
     """(label, train config, env factory theta', policy or None) of a run folder or a theta' JSON file."""
-    from arrl.learning.config import TrainConfig
-
     if path.is_dir():
-        from arrl.experiments.policy import load_best
-
         config, env, policy = load_best(path)
         theta = env.theta
         env.close()
@@ -112,8 +112,6 @@ def _source(path: Path):
         gait, theta = saved["gait"], saved["theta"]
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
         raise ValueError(f"{path} is neither a run folder nor a theta' file with 'gait' and 'theta': {error}") from None
-    from arrl.controllers.base_controller import as_theta
-    from arrl.experiments.rollout import params_robot
 
     config = TrainConfig(robot=params_robot(path), agent="none", gait=gait)
     return f"{path.stem} theta' (bb, {gait})", config, as_theta(theta, gait), None
@@ -149,10 +147,6 @@ def deployment_table(sources, profiles=None, episodes: int = 5, seed: int = TABL
     the fixed evaluation profiles of ``arrl/sim/profiles.toml``. ``on_row(row, done, total)``,
     if given, is called as each row is complete (a long table's progress).
     """
-    from arrl.envs.episodes import run_episodes
-    from arrl.experiments.export import deploy_spec
-    from arrl.envs.run import make_env
-    from arrl.sim.profiles import evaluation_profiles
 
     profiles = list(evaluation_profiles() if profiles is None else profiles)
     rows = []

@@ -27,6 +27,9 @@ from arrl.envs.episodes import run_episodes, sb3_policy
 from arrl.experiments.report_rows import row as _row
 from arrl.experiments.report_rows import run_report
 from arrl.limits import FRESH_EPISODE_SEED as DEFAULT_SEED
+from arrl.experiments.deployment import evaluate_progressive
+from arrl.experiments.policy import initial_theta, load_best, load_run_config
+from arrl.modes.progressive import ProgressiveConfig
 
 FRICTION_BANDS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)  # lower edges of the bands of falls_by_friction (the last is open)
 
@@ -56,12 +59,9 @@ def evaluate_run(run: str | Path, profile: str | None = None, episodes: int = 5,
     :func:`arrl.experiments.deployment.evaluate_progressive`), without the exploring row.
     """
     if progressive:
-        from arrl.experiments.deployment import evaluate_progressive
-        from arrl.modes.progressive import ProgressiveConfig
 
         config = ProgressiveConfig() if progressive is True else progressive
         return evaluate_progressive(run, profile, episodes, seed, config)
-    from arrl.experiments.policy import initial_theta, load_best, load_run_config
 
     profile = load_run_config(run).eval_profile if profile is None else profile
     config, env, policy = load_best(run, profile)

@@ -23,6 +23,9 @@ import numpy as np
 
 from arrl.deploy.spec import (DEPLOY_FILE, EXPORT_TOLERANCE, FORMAT_VERSION, MANIFEST_FILE, POLICY_FILE, DeploySpec,
                               observation_names)
+from arrl.controllers.base_controller import theta_dict
+from arrl.deploy.bundle import load_export, sha256_file
+from arrl.experiments.policy import load_best
 
 ONNX_OPSET = 17
 
@@ -69,8 +72,6 @@ def _actor_module(model, n_obs: int, n_action: int):
 
 def deploy_spec(config, env, run: Path | str) -> DeploySpec:
     """The spec of the env a run (``config``) trained in, with the env's theta' (``env.theta``)."""
-    from arrl.controllers.base_controller import theta_dict
-
     c = env.config
     names = observation_names(c.observe_gait_state)
     space = env.observation_space
@@ -119,8 +120,6 @@ def export_run(run: str | Path, out: str | Path, command: str | None = None, che
     """
     import torch
 
-    from arrl.deploy.bundle import load_export, sha256_file
-    from arrl.experiments.policy import load_best
 
     run, out = Path(run), Path(out)
     if out.exists() and any(out.iterdir()):

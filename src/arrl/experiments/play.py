@@ -9,6 +9,9 @@ The session needs no window: :func:`run_viewer` adds MuJoCo's passive viewer, it
 real-time pacing, and a test can drive a session with scripted keys instead.
 
 Keys are ones MuJoCo's viewer leaves free (every letter toggles one of its own rendering flags).
+
+Why one module: the session, its key map and the viewer's overlay and pacing serve one command;
+the session alone is what the tests drive.
 """
 
 from __future__ import annotations
@@ -27,6 +30,11 @@ from arrl.robots import definition_of
 from arrl import limits
 from arrl.modes.machine import Kneel, StandUp, StopTrot, Trot, Walk
 from arrl.sim.profiles import PUSH_SECONDS
+from arrl.controllers.mpc.gait import gait_named
+from arrl.envs.bipedal import walk_controller
+from arrl.experiments.demo import load_walker
+from arrl.sim.simulator import Simulator
+from arrl.sim.stance import settle_in_stance
 
 # GLFW key codes (glfw.KEY_*) of the keys the session answers, and what each asks for
 KEYS = {
@@ -80,7 +88,6 @@ class PlayConfig:
         for name in ("push_impulse", "realtime_factor", "perturbation"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        from arrl.controllers.mpc.gait import gait_named
 
         gait_named(self.gait)
         if self.seconds is not None and not self.seconds > 0:
@@ -224,8 +231,6 @@ class PlaySession:
         return result
 
     def _start(self) -> None:
-        from arrl.sim.stance import settle_in_stance
-
         self.sim.data.xfrc_applied[:] = 0.0
         self._push_end = -1.0
         settle_in_stance(self.sim, "quadruped", np.random.default_rng(self.config.seed), self.config.perturbation)
@@ -382,9 +387,6 @@ def run_viewer(session: PlaySession) -> dict:
 
 def play(config: PlayConfig = PlayConfig(), policy_run=None, params_file=None, log=None, robot: str | None = None) -> dict:
     """``arrl play``: a run's policy (or a theta' file, or the robot's shipped default) in the live viewer."""
-    from arrl.envs.bipedal import walk_controller
-    from arrl.experiments.demo import load_walker
-    from arrl.sim.simulator import Simulator
 
     if not has_display():  # before the walker loads
         raise RuntimeError(no_display())

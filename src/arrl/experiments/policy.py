@@ -9,6 +9,9 @@ import numpy as np
 from arrl.learning.config import TrainConfig, read_config_fields
 from arrl.learning.rundir import read_json
 from arrl.envs.run import make_env
+from arrl.controllers.base_controller import THETA_NAMES
+from arrl.envs.episodes import sb3_policy
+from arrl.learning.agents import resolve_agent_class
 
 
 def load_run_config(run: str | Path) -> TrainConfig:
@@ -32,7 +35,6 @@ def load_best(run: str | Path, profile: str | None = None):
     if not best.exists():
         raise ValueError(f"{run} has no best policy yet (no best/theta.json)")
     saved = read_json(best)
-    from arrl.controllers.base_controller import THETA_NAMES
 
     env = make_env(config, profile)
     try:
@@ -45,8 +47,6 @@ def load_best(run: str | Path, profile: str | None = None):
         raise ValueError(f"{agent_file} is missing: the best policy of this {config.agent} run is gone "
                          "(its best/theta.json alone is no policy)")
     if agent_file.is_file():
-        from arrl.learning.agents import resolve_agent_class
-        from arrl.envs.episodes import sb3_policy
 
         try:
             model = resolve_agent_class(config.agent).load(run / "best" / "agent.zip", device="cpu")
@@ -61,7 +61,6 @@ def initial_theta(run: str | Path, main_phase: bool = False) -> np.ndarray:
     main phase (RL after a black-box warm start) started from."""
     import csv
 
-    from arrl.controllers.base_controller import THETA_NAMES
 
     path = Path(run) / "episodes.csv"
     try:

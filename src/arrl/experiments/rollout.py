@@ -25,6 +25,7 @@ from arrl.controllers.gaits import check_gait
 from arrl.robots import DEFAULT_ROBOT, robot_params
 from arrl.envs.bipedal import BipedalWalkEnv
 from arrl.envs.episodes import run_episode, summarise
+from arrl.sim.render import FrameClock, Renderer, VideoWriter
 
 
 def read_params(path: str | Path) -> tuple[str | None, np.ndarray]:
@@ -161,8 +162,6 @@ class _FirstEpisodeFilm:
     """Films the first episode at about 25 frames per simulated second."""
 
     def __init__(self, path: str, env):
-        from arrl.sim.render import FrameClock, Renderer, VideoWriter
-
         self.every = max(1, round(env.metadata["render_fps"] / 25))
         self._frames = FrameClock(self.every, start=self.every)  # in env steps, counted from 1
         self._renderer = Renderer(env.sim.model)

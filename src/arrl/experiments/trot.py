@@ -19,10 +19,11 @@ import numpy as np
 from arrl import limits
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
 from arrl.controllers.mpc.srb import euler_zyx
-from arrl.sim.render import FrameClock
+from arrl.sim.render import FrameClock, Renderer, VideoWriter
 from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
+from arrl.controllers.mpc.gait import gait_named
 
 SAMPLE_SECONDS = 0.02  # the run is driven and sampled in chunks of this length
 
@@ -52,8 +53,6 @@ class TrotConfig:
     video_fps: int = 30
 
     def __post_init__(self):
-        from arrl.controllers.mpc.gait import gait_named
-
         robot_params(self.robot)
         gait_named(self.gait)
         changes = tuple((float(t), str(g)) for t, g in self.gait_changes)
@@ -93,8 +92,6 @@ def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) ->
 
     renderer = writer = None
     if config.video:
-        from arrl.sim.render import Renderer, VideoWriter
-
         renderer, writer = Renderer(sim.model), VideoWriter(Path(config.video), config.video_fps)
     frames = FrameClock(1.0 / config.video_fps)
 

@@ -29,6 +29,9 @@ A backward stick (the knee on its positive branch, the Go1) squats with the tors
 eq. 1's hip is steep in k; its stand-up moves the pitch linearly with the knee instead, eq. 1
 fixing the squat's and the stance's ends. ``toe_press`` (0 for the Mini Cheetah) keeps the hind
 toes down while the front feet share the load.
+
+Why one module: the ten phases of both transitions share their poses, ramps and the standing
+equation; each direction is the time reverse of the other.
 """
 
 from __future__ import annotations

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from arrl.model.params import RobotParams
+from arrl import limits
 
 DEFAULT_ROBOT = "mini_cheetah"
 HERE = Path(__file__).resolve().parent
@@ -64,8 +65,6 @@ class RobotDefinition:
 
     def gait_limit(self, gait: str):
         """The forward command a four-legged gait takes on this robot (an arrl.limits.Limit)."""
-        from arrl import limits
-
         return (self.gait_vx or limits.QUAD_GAIT_VX)[gait]
 
     @property

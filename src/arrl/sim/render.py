@@ -13,6 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+import arrl
 from arrl import GL_BACKENDS
 from arrl.limits import IMAGE_SIZE
 
@@ -59,8 +60,6 @@ class Renderer:
     """
 
     def __init__(self, model: mujoco.MjModel, width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1]):
-        import arrl
-
         if arrl.UNKNOWN_GL is not None:
             raise RenderError(f"MUJOCO_GL={arrl.UNKNOWN_GL!r} is not a GL backend; use one of {', '.join(GL_BACKENDS)}")
         if os.environ.get("MUJOCO_GL", "").lower() in arrl._GL_OFF:

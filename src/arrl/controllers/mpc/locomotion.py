@@ -21,6 +21,9 @@ Usage (the multi-modal demo drives it chunk by chunk)::
     controller.stop()                          # ramp to zero, trot in place, then stand
     while not controller.settled:
         controller.step(10)
+
+Why one module: the gait clock, the MPC solve, the swing and stance laws and the stop meet in
+one 500 Hz tick; their shared state is the controller's.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from arrl.learning.agents import RLConfig
 from arrl.learning.config import PRESETS, TrainConfig, applicable, check_config_values, resolve_config
+from arrl.robots import same_robot
 
 PAPER_GAITS = ("sine", "rose", "triangle", "line")  # the column order of the paper's Tables I and II
 PAPER_OPTIMISERS = ("tbpsa", "bo", "cmaes")  # the row order of the paper's tables
@@ -237,7 +238,6 @@ def load_spec(source: str, preset: str | None = None, steps: int | None = None,
     spec = _load_spec(source, preset, steps, seeds, cpus_per_trial)
     if robot is None:
         return spec
-    from arrl.robots import same_robot
 
     if "robot" in spec.overrides and not same_robot(spec.overrides["robot"], robot):
         raise ValueError(f"{source}: overrides.robot {spec.overrides['robot']!r} contradicts robot {robot!r}")

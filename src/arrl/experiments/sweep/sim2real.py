@@ -21,6 +21,8 @@ from pathlib import Path
 from arrl.experiments.sweep.results import (NO_GAIT, TrialResult, gait_order, load_trials, mean_std,
                                             paper_real_robot, write_csv)
 from arrl.limits import FRESH_EPISODE_SEED
+from arrl.experiments import evaluate as evaluation
+from arrl.envs.bipedal import BipedalWalkConfig
 
 DEPLOYMENTS = {"direct": "Table I: direct deployment", "progressive": "Table II: progressive deployment"}
 FILES = {"direct": "table1_direct", "progressive": "table2_progressive"}
@@ -36,9 +38,7 @@ TRIAL_FIELDS = ("deployment", "trial", "method", "gait", "seed", "trained_on", "
 
 def progressive_available() -> bool:
     """Whether this build's ``evaluate_run`` takes ``progressive=`` (progressive deployment)."""
-    from arrl.experiments.evaluate import evaluate_run
-
-    return "progressive" in inspect.signature(evaluate_run).parameters
+    return "progressive" in inspect.signature(evaluation.evaluate_run).parameters
 
 
 @dataclass(frozen=True)
@@ -54,13 +54,11 @@ class Job:
 
 def deploy(job: Job) -> dict:
     """The policy row of ``evaluate_run`` (return, distance, falls) for one job."""
-    import torch
-
-    from arrl.experiments.evaluate import evaluate_run
+    import torch  # the worker's own torch, one thread
 
     torch.set_num_threads(1)
     keyword = {"progressive": job.deployment == "progressive"} if progressive_available() else {}
-    report = evaluate_run(job.run, job.profile, job.episodes, job.seed, **keyword)
+    report = evaluation.evaluate_run(job.run, job.profile, job.episodes, job.seed, **keyword)
     policy = report["policy"]
     return {"return": float(policy["mean_return"]), "distance_m": float(policy["mean_distance"]),
             "falls": int(policy["falls"]), "trained_on": report["trained_on"]}
@@ -152,8 +150,6 @@ def _markdown(deployment: str, rows: list[dict], profile: str, episodes: int, no
 def sim2real(sweep: str | Path, profile: str, out: str | Path, episodes: int = 5, seed: int = FRESH_EPISODE_SEED,
              workers: int = 1, progress: bool = True) -> dict:
     """Tables I and II of the sweep's finished trials on ``profile`` into ``out``."""
-    from arrl.envs.bipedal import BipedalWalkConfig
-
     BipedalWalkConfig(profile=profile)  # an unknown profile fails before any work
     everyone = load_trials(sweep)
     # a trial still running (or failed, interrupted) has a best policy of a shorter training than its
