@@ -252,9 +252,18 @@ def test_a_second_sweep_in_the_same_folder_is_refused(tmp_path, capsys):
     toml = sweep_file(tmp_path, [("none", "cmaes", "rose")], seeds=1)
     sweep = tmp_path / "sweep"
     sweep.mkdir()
-    with runner._Lock(sweep):
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from arrl.learning.rundir import RunLock; "
+                               "RunLock(sys.argv[1]).acquire(); print('held', flush=True); time.sleep(120)", str(sweep)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"  # another live process holds the sweep folder
         assert main(["sweep", str(toml), "--out", str(sweep)]) == 2
-    assert "another sweep is running" in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert f"is being written by PID {holder.pid}" in err and len(err.strip().splitlines()) == 1, err
+        assert not (sweep / "sweep.json").exists()  # refused before anything was written
+    finally:
+        holder.kill()
+        holder.wait()
 
 
 # --- Ray ------------------------------------------------------------------------------------------

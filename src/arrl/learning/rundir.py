@@ -19,6 +19,9 @@ Layout::
 ``ARRL_FAILPOINT=NAME:N[:SIGNAL]`` (tests only) sends the process SIGKILL (or SIGNAL) the N-th
 time it passes the failpoint NAME: ``checkpoint-files``, ``checkpoint-commit``, ``checkpoint-latest``
 (:meth:`RunDir.commit_checkpoint`), ``bb-episode`` and ``rl-step`` (the trainer).
+
+Why one module: the folder's layout, its atomic writes, its checkpoints and its lock are one
+contract with every reader of a run folder (resume, evaluate, export, sweep), kept in one place.
 """
 
 from __future__ import annotations
@@ -349,3 +352,10 @@ class RunLock:
         except (OSError, ValueError):
             pass
         self.held = False
+
+    def __enter__(self) -> RunLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()

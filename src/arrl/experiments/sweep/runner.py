@@ -9,7 +9,7 @@ Sweep folder::
     SWEEP/configs/NAME.json   the --config file of the trial's ``arrl train``
     SWEEP/trials/NAME/        the trial's run folder (see arrl.learning.rundir)
     SWEEP/logs/NAME.log       the trial's output, every attempt appended
-    SWEEP/.sweep.lock         held while a sweep runs here: a second one is refused
+    SWEEP/.lock               held while a sweep runs here: a second one is refused (rundir.RunLock)
 
 A trial is finished when its run folder holds ``summary.json`` (the trainer writes it last) for
 the trial's step budget. Running the same command again skips finished trials and continues
@@ -18,6 +18,9 @@ that fails is recorded with its error and tried once more; the others go on. Eac
 in a subprocess of its own session, so a crash takes down that trial only, and Ctrl-C reaches
 the trials through the sweep, which stops them (SIGINT: the trainer keeps its last checkpoint)
 and records them as interrupted.
+
+Why one module: the backends, the manifest and the resume rules are one protocol over a sweep
+folder; each part is small and reads the others' state.
 """
 
 from __future__ import annotations
@@ -25,7 +28,6 @@ from __future__ import annotations
 import collections
 import concurrent.futures
 import datetime as dt
-import fcntl
 import json
 import os
 import signal
@@ -40,6 +42,7 @@ from typing import Callable
 
 from arrl.experiments.sweep.grid import SweepSpec, Trial
 from arrl.learning.rundir import RunLock, atomic_write_bytes, atomic_write_json
+from arrl.experiments.sweep.overview import Overview
 
 MANIFEST = "sweep.json"
 ATTEMPTS_PER_RUN = 2  # a failing trial is tried once more in the same sweep
@@ -318,29 +321,6 @@ def read_manifest(root: str | Path) -> dict:
         raise ValueError(f"{path} is not a sweep manifest ({type(error).__name__}: {error})") from None
 
 
-class _Lock:
-    """An exclusive lock on the sweep folder (released by the kernel if the sweep dies)."""
-
-    def __init__(self, root: Path):
-        self.path = root / ".sweep.lock"
-
-    def __enter__(self):
-        self._file = open(self.path, "a+")  # not truncated before the lock is ours
-        try:
-            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            self._file.close()
-            raise ValueError(f"another sweep is running in {self.path.parent}") from None
-        self._file.truncate(0)
-        self._file.write(f"{os.getpid()} {socket.gethostname()}\n")
-        self._file.flush()
-        return self
-
-    def __exit__(self, *exc):
-        fcntl.flock(self._file, fcntl.LOCK_UN)
-        self._file.close()
-
-
 def finished(paths: Paths, steps: int) -> bool:
     """The trainer's end marker (``summary.json``) for a run of ``steps`` env steps."""
     summary, config = paths.run / "summary.json", paths.run / "config.json"
@@ -400,13 +380,11 @@ def run_sweep(spec: SweepSpec, out: str | Path, options: SweepOptions | None = N
 
     Raises :class:`SweepInterrupted` on Ctrl-C after the running trials were stopped and recorded.
     """
-    from arrl.experiments.sweep.overview import Overview
-
     options = options or SweepOptions()
     root = Path(out).resolve()
     root.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    with _Lock(root):
+    with RunLock(root):  # one sweep writes a sweep folder at a time
         manifest = Manifest.open(root, spec, options.command)
         trials = {t.name: t for t in spec.trials()}
         budget = {name: spec.train_config(t).steps for name, t in trials.items()}
