@@ -5,6 +5,7 @@ Each case is a whole command line a user could type; the run-folder cases use a 
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -318,26 +319,36 @@ def test_unstable_physics_is_a_failure_not_figures(monkeypatch, capsys):
     assert len(lines) == 1 and "unstable" in lines[0]
 
 
-def test_ctrl_c_on_a_long_command_exits_130_with_one_line():
-    import signal
+def _wait_until_running(proc, timeout: float = 120.0) -> None:
+    """Until the command's own SIGTERM handler is in place (it is set as ``main`` starts, inside the
+    try that turns a signal into one line): a loaded machine may take seconds to import."""
     import time
 
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        status = Path(f"/proc/{proc.pid}/status").read_text()
+        caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+        if caught & (1 << (signal.SIGTERM - 1)):
+            time.sleep(0.5)  # into the command's work
+            return
+        time.sleep(0.05)
+    raise AssertionError("the command never installed its SIGTERM handler")
+
+
+def test_ctrl_c_on_a_long_command_exits_130_with_one_line():
     proc = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "stand", "--seconds", "600"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # even under nohup
-    time.sleep(4.0)
+    _wait_until_running(proc)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and err.strip() == "arrl: interrupted" and out == ""
 
 
 def test_sigterm_on_a_long_command_exits_143_with_one_line():
-    import signal
-    import time
-
     proc = subprocess.Popen([sys.executable, "-m", "arrl.cli.main", "stand", "--seconds", "600"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
+    _wait_until_running(proc)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 143 and err.strip() == "arrl: terminated" and out == ""

@@ -31,7 +31,11 @@ def test_stand_json(capsys):
     result = json.loads(out)
     assert code == 0 and result["fell"] is False
     assert set(result["max_abs_tau"]) == set(result["torque_limits"])
-    assert {"height", "roll", "pitch", "fell", "max_abs_tau"} <= set(result)
+    assert result["height"] == pytest.approx(result["target_height"], abs=0.015)  # settles near the stance
+    assert max(result["max_abs_roll"], result["max_abs_pitch_error"]) < 0.02
+    assert result["feet_in_contact"] == [True] * 4 and result["sticks_in_contact"] == [False, False]
+    assert all(result["max_abs_tau"][j] <= result["torque_limits"][j] for j in result["torque_limits"])
+    assert result["torque_within_limits"]
 
 
 def test_stand_is_deterministic(capsys):

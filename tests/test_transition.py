@@ -151,9 +151,12 @@ def test_video_is_written_and_not_empty(tmp_path):
 def test_cli_transition_json(capsys):
     code = main(["transition", "--to", "quad", "--seed", "1", "--json"])
     result = json.loads(capsys.readouterr().out)
-    assert code == 0 and result["success"]
-    for key in ("duration", "final_height", "final_pitch", "pitch_error", "min_com_margin", "phases"):
-        assert key in result
+    assert code == 0 and result["success"] and not result["fell"]
+    assert [(phase["name"], phase["met"]) for phase in result["phases"]] == [
+        (name, True) for name in ("stop", "crouch", "hands_forward", "unkneel", "unfold")]
+    assert result["duration"] == pytest.approx(13.1, abs=0.5)  # the paper's schedule (section II)
+    assert result["final_height"] == pytest.approx(0.29, abs=0.02) and abs(result["pitch_error"]) < 0.05
+    assert result["min_com_margin"] > 0.03  # the CoM stays well inside the support polygon on the way down
     assert {"name", "start", "end", "met", "condition"} <= set(result["phases"][0])
 
 

@@ -44,9 +44,9 @@ def test_trot_tracks_half_a_metre_per_second_for_all_seeds(trots):
 
 def test_trot_reports_what_the_cli_promises(trots):
     result = trots[0]
-    for key in ("mean_velocity_body", "mean_velocity_world", "tracking_error_rms", "mean_height", "max_abs_roll",
-                "max_abs_pitch", "fell", "mpc_solve_ms", "real_time_factor"):
-        assert key in result
+    assert result["mean_velocity_body"][0] == pytest.approx(0.5, rel=0.1) and result["fell"] is False
+    assert result["tracking_error_rms"]["vx"] < 0.1
+    assert 0 < result["mpc_solve_ms"]["median"] <= result["mpc_solve_ms"]["p99"] and result["real_time_factor"] > 0
     assert result["mpc_solves"] == pytest.approx(10.5 / 0.026, rel=0.01)
     assert result["osqp_status"].get("solved", 0) > 0.95 * result["mpc_solves"]
     assert 0.25 < result["mean_height"] < 0.33
@@ -115,8 +115,11 @@ def test_trot_cli_json(capsys):
     code = main(["trot", "--vx", "0.3", "--seconds", "1.5", "--seed", "2", "--json"])
     result = json.loads(capsys.readouterr().out)
     assert code == 0 and result["fell"] is False
-    assert {"mean_velocity_body", "mean_velocity_world", "tracking_error_rms", "mean_height", "max_abs_roll",
-            "max_abs_pitch", "mpc_solve_ms", "real_time_factor"} <= set(result)
+    assert result["mean_velocity_body"][0] == pytest.approx(0.3, rel=0.1)  # tracked within 10 %
+    assert result["tracking_error_rms"]["vx"] < 0.05 and abs(result["mean_yaw_rate"]) < 0.02
+    assert 0.27 < result["mean_height"] < 0.33 and max(result["max_abs_roll"], result["max_abs_pitch"]) < 0.05
+    assert result["stick_contact_fraction"] == 0.0 and result["osqp_status"] == {"solved": result["mpc_solves"]}
+    assert 0 < result["mpc_solve_ms"]["median"] <= result["mpc_solve_ms"]["p99"] and result["real_time_factor"] > 0
 
 
 def test_trot_cli_records_a_video(capsys, tmp_path):
