@@ -1,6 +1,8 @@
 """Reality-gap profiles: the data file, the draws, and the physical axes on the compiled model."""
 
-from dataclasses import replace
+import hashlib
+import re
+from dataclasses import dataclass, field, fields, replace
 
 import mujoco
 import numpy as np
@@ -8,18 +10,28 @@ import pytest
 
 from arrl.model.builder import build_model
 from arrl.model.params import JOINT_NAMES, LEG_NAMES
-from arrl.model.poses import quadruped_stance
+from arrl.model.poses import biped_stance, quadruped_stance
 from arrl.sim.profiles import (
     AXES,
     DEFAULT_FILE,
+    DRAW_FIELDS,
+    MODEL,
+    N_JOINTS,
+    OFFSET,
+    PUSH,
+    SENSORS,
     ModelPerturber,
+    Profile,
     ProfileDraw,
     Range,
+    _check_declarations,
     _check_range,
+    axis,
     evaluation_profiles,
     get_profile,
     profile_names,
 )
+from arrl.sim.sim_robot import SimRobot
 from arrl.sim.simulator import Simulator
 
 N_BODIES = 13  # trunk + 12 leg links
@@ -65,11 +77,11 @@ def test_every_name_in_the_file_loads_and_draws():
 def test_randomised_ranges_scale_with_R_and_friction_reaches_half():
     p1, p01 = get_profile("randomised:1"), get_profile("randomised:0.1")
     assert p01.R == 0.1 and p01.name == "randomised:0.1"
-    for axis in AXES:
-        if axis in ("ground_friction", "latency"):
+    for name in AXES:
+        if name in ("ground_friction", "latency"):
             continue
-        r1, r01 = getattr(p1, axis), getattr(p01, axis)
-        assert np.allclose(r01.low, 0.1 * np.asarray(r1.low)) and np.allclose(r01.high, 0.1 * np.asarray(r1.high)), axis
+        r1, r01 = getattr(p1, name), getattr(p01, name)
+        assert np.allclose(r01.low, 0.1 * np.asarray(r1.low)) and np.allclose(r01.high, 0.1 * np.asarray(r1.high)), name
     assert p1.link_mass.low == (-1.0,) and p1.link_mass.high == (1.0,)  # factor 1 + U(-R, R)
     assert p1.joint_damping.high == (0.5,) and p1.joint_frictionloss.high == (1.0,)
     assert p1.ground_friction.low == p01.ground_friction.low == (0.5,)
@@ -268,3 +280,99 @@ def test_pushes_are_drawn_after_every_other_axis_so_other_profiles_streams_do_no
 def test_a_negative_push_is_refused():
     with pytest.raises(ValueError, match="push_impulse"):
         _check_range(Range.exact(-1.0), "push_impulse")
+
+
+# --- the axes: one declaration each --------------------------------------------------------------
+def _alone(name: str) -> Profile:
+    """A profile that sets one axis to 1 (a push axis with a 1 N s push, without which it is not drawn)."""
+    axes = {name: Range.exact(1.0)}
+    if AXES[name].applies is PUSH:
+        axes.setdefault("push_impulse", Range.exact(1.0))
+    return Profile(f"only_{name}", **axes)
+
+
+@pytest.mark.parametrize("name", list(AXES))
+def test_every_axis_is_a_profile_field_drawn_into_its_draw_field_and_counted_by_the_checks(name, tmp_path):
+    a = AXES[name]
+    profile_field = {f.name: f for f in fields(Profile)}[name]
+    assert profile_field.default == (None if a.kind.replaces else Range.exact(0.0))
+    assert a.draw in {f.name for f in fields(ProfileDraw)} and a in DRAW_FIELDS[a.draw].axes
+    path = tmp_path / "one.toml"
+    path.write_text(f"[nominal]\n[one]\n{name} = 1\n")  # the file takes it
+    assert getattr(get_profile("one", path), name) == Range.exact(1.0)
+    draw = _alone(name).draw(np.random.default_rng(0), N_BODIES)
+    # the axis's components in its draw field: 1, or the factor 2 for a relative axis; the rest untouched
+    field = DRAW_FIELDS[a.draw]
+    value = np.atleast_1d(getattr(draw, a.draw))
+    start = 0
+    for b in field.axes:
+        n = N_BODIES if b.components is None else b.components
+        expected = (2.0 if b.kind.factor else 1.0) if b is a else field.kind.identity
+        assert np.all(value[start: start + n] == expected), (b.name, value)
+        start += n
+    assert start == value.size
+    companions = {a.draw} | ({"push_impulse"} if a.applies is PUSH else set())
+    assert [f for f in DRAW_FIELDS.values() if f.changed(getattr(draw, f.name))] == [DRAW_FIELDS[d] for d in DRAW_FIELDS
+                                                                                      if d in companions]
+    assert draw.has_physical_change == (a.applies is MODEL) and draw.has_sensor_error == (a.applies is SENSORS)
+    assert not draw.is_identity and not _alone(name).is_nominal
+
+
+def _what_the_robot_does(draw: ProfileDraw) -> str:
+    """A digest of a fresh robot under ``draw``: its model, three commands' ctrl and push, what it reads."""
+    robot = SimRobot()
+    robot.use_draw(draw)
+    pose = biped_stance()
+    robot.sim.reset(pose.q, pose.base_pos, pose.base_quat)
+    robot.set_gains(80.0, 1.0)
+    h = hashlib.sha256()
+    for j in range(3):
+        robot.send(np.full((10, len(JOINT_NAMES)), pose.q + 0.01 * j))
+        seen = robot.read_state()
+        for v in (robot.sim.data.ctrl, robot.sim.data.xfrc_applied, seen.rpy, seen.omega_world, seen.q):
+            h.update(np.ascontiguousarray(v).tobytes())
+    for k, v in sorted(_model_arrays(robot.sim.model).items()):
+        h.update(k.encode() + v.tobytes())
+    return h.hexdigest()
+
+
+def test_every_draw_field_changes_what_the_simulated_robot_does():
+    """An axis declared without the code that applies it fails here."""
+    # a push at the first command, so that its direction and time have something to change
+    base = replace(ProfileDraw.identity(N_BODIES), push_impulse=5.0)
+    reference = _what_the_robot_does(base)
+    assert _what_the_robot_does(base) == reference
+    for name, f in DRAW_FIELDS.items():
+        v = getattr(base, name)
+        changed = 0.3 if v is None else v + 1 if isinstance(v, int) else v + 0.1
+        assert _what_the_robot_does(replace(base, **{name: changed})) != reference, name
+
+
+def test_a_new_axis_is_one_declaration_and_the_import_names_a_missing_draw_field():
+    @dataclass(frozen=True)
+    class WithBacklash(Profile):
+        joint_backlash: Range = axis("rad", N_JOINTS, OFFSET, MODEL, "play of each joint")
+
+    assert _check_declarations() is None  # the module's own declarations
+    with pytest.raises(TypeError, match="add `joint_backlash: np.ndarray` to ProfileDraw"):
+        _check_declarations(WithBacklash, ProfileDraw)
+
+    @dataclass(frozen=True, eq=False)
+    class DrawWithBacklash(ProfileDraw):
+        joint_backlash: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+
+    _check_declarations(WithBacklash, DrawWithBacklash)
+
+    @dataclass(frozen=True, eq=False)
+    class DrawWithScalarBacklash(ProfileDraw):
+        joint_backlash: float = 0.0
+
+    with pytest.raises(TypeError, match="must be typed np.ndarray"):
+        _check_declarations(WithBacklash, DrawWithScalarBacklash)
+    with pytest.raises(TypeError, match="ProfileDraw.joint_backlash is no axis's draw field"):
+        _check_declarations(Profile, DrawWithBacklash)
+
+
+def test_the_file_header_names_every_axis():
+    header = "\n".join(line for line in DEFAULT_FILE.read_text().splitlines() if line.startswith("#"))
+    assert [a for a in AXES if not re.search(rf"^#\s+(\w+, )*{a}\b", header, re.M)] == []

@@ -9,6 +9,12 @@ axes, their units and the value syntax). Three kinds of name resolve to a :class
 - the fixed evaluation profiles (``evaluation`` in the file, e.g. ``"real_robot"``, the
   stand-in for the real robot of the sim-to-real evaluations of paper section IV-D).
 
+Every axis is declared once, as a field of :class:`Profile` made by :func:`axis` (its unit,
+components, kind, who applies it and the :class:`ProfileDraw` field it lands in); ``AXES`` is
+read from those fields, and the parsing, the checks, the draw and :class:`ProfileDraw`'s checks
+follow from it. Adding an axis is one such field plus the code that applies it (and, when it
+lands in a new draw field, that field of :class:`ProfileDraw`: the import refuses a mismatch).
+
 A :class:`Profile` draws one episode's :class:`ProfileDraw` from a generator; a
 :class:`ModelPerturber` writes the draw's physical axes into a compiled ``MjModel`` (and
 restores the nominal model exactly). The gain mismatch and the sensor axes (IMU, encoders,
@@ -17,11 +23,13 @@ latency) are only carried by the draw: the simulator robot applies them.
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any, get_type_hints
 
 import mujoco
 import numpy as np
@@ -31,42 +39,7 @@ from arrl.model.params import JOINT_NAMES
 DEFAULT_FILE = Path(__file__).with_name("profiles.toml")
 N_JOINTS = len(JOINT_NAMES)
 NOMINAL = "nominal"
-
-
-@dataclass(frozen=True)
-class _Axis:
-    size: int | None  # components; None: one per robot body
-    kind: str  # relative | offset | std | value | steps
-    unit: str
-
-
-# Axis name -> components, kind, unit. The order is the draw order (it fixes the random stream).
-AXES: dict[str, _Axis] = {
-    "link_mass": _Axis(None, "relative", "fraction"),
-    "com_offset": _Axis(3, "offset", "m"),
-    "joint_damping": _Axis(N_JOINTS, "offset", "N m s/rad"),
-    "joint_frictionloss": _Axis(N_JOINTS, "offset", "N m"),
-    "torque_limit": _Axis(N_JOINTS, "relative", "fraction"),
-    "ground_friction": _Axis(1, "value", "coefficient"),
-    "contact_timeconst": _Axis(1, "relative", "fraction"),
-    "kp": _Axis(1, "relative", "fraction"),
-    "kd": _Axis(1, "relative", "fraction"),
-    "imu_angle_noise": _Axis(3, "std", "rad"),
-    "imu_rate_noise": _Axis(3, "std", "rad/s"),
-    "imu_angle_bias": _Axis(3, "offset", "rad"),
-    "imu_rate_bias": _Axis(3, "offset", "rad/s"),
-    "encoder_offset": _Axis(N_JOINTS, "offset", "rad"),
-    "encoder_noise": _Axis(1, "std", "rad"),
-    "latency": _Axis(1, "steps", "policy steps"),
-}
-# A push on the torso, once per episode: drawn after the axes above and only by a profile that pushes
-# (push_impulse not 0), so every other profile's random stream stays as it is.
-PUSH_AXES: dict[str, _Axis] = {
-    "push_impulse": _Axis(1, "magnitude", "N s"),
-    "push_direction": _Axis(1, "angle", "rad"),
-    "push_time": _Axis(1, "magnitude", "s"),
-}
-ALL_AXES = {**AXES, **PUSH_AXES}
+BODIES = None  # an axis's components: one per robot body (the model's nbody - 1)
 PUSH_SECONDS = 0.1  # s over which a push's impulse is spread (as the convex-MPC trot's push)
 
 
@@ -96,58 +69,141 @@ class Range:
 _ZERO = Range.exact(0.0)
 
 
+# --- what an axis is ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Kind:
+    """How an axis's numbers read: what its draw holds (and its identity), and which ranges are allowed.
+
+    Fields:
+        name: for reprs.
+        factor: a fractional change: the draw holds the factor 1 + value (identity 1).
+        replaces: the model's value itself: a profile that omits the axis (None) keeps the model's.
+        integer: whole numbers, drawn as integers and never scaled with R.
+        lowest, strict: the smallest allowed low bound (``strict``: the low bound must exceed it).
+        refusal: the message for a low bound out of bounds (or a bound not an integer), ``{lo}``, ``{hi}``.
+    """
+
+    name: str
+    factor: bool = False
+    replaces: bool = False
+    integer: bool = False
+    lowest: float = -math.inf
+    strict: bool = False
+    refusal: str = ""
+
+    @property
+    def identity(self) -> float | int | None:
+        """The draw's value of an axis left out: nothing changed."""
+        return 1.0 if self.factor else None if self.replaces else 0 if self.integer else 0.0
+
+    def refuses(self, lo: float, hi: float) -> str | None:
+        """The problem with one component's finite ``(low, high)``, or None when allowed."""
+        bad = lo < self.lowest or (self.strict and lo == self.lowest) or (
+            self.integer and (lo != int(lo) or hi != int(hi)))
+        return self.refusal.format(lo=lo, hi=hi) if bad else None
+
+
+RELATIVE = Kind("relative", factor=True, lowest=-1.0,  # a fractional change: the factor 1 + value
+                refusal="a fractional change below -1 ({lo}) makes a negative factor")
+OFFSET = Kind("offset")  # added to the nominal value (or to the truth, for a sensor)
+ABSOLUTE = Kind("absolute", replaces=True, lowest=0.0, strict=True, refusal="must be positive ({lo})")
+NOISE_STD = Kind("std", lowest=0.0, refusal="a noise std cannot be negative ({lo})")
+STEPS = Kind("steps", integer=True, lowest=0.0, refusal="must be non-negative integers ({lo}, {hi})")
+MAGNITUDE = Kind("magnitude", lowest=0.0, refusal="cannot be negative ({lo})")  # N s, s
+ANGLE = Kind("angle")  # rad, any value
+
+
+class Applies(enum.Enum):
+    """Who applies an axis's draw; it decides which of :class:`ProfileDraw`'s checks count the axis."""
+
+    MODEL = "written into the compiled MjModel by ModelPerturber.apply (has_physical_change)"
+    GAINS = "scales the PD gains the joints really apply (SimRobot.set_gains)"
+    SENSORS = "corrupts what the IMU and encoders read (SimRobot.read_state, has_sensor_error)"
+    COMMANDS = "delays every command (SimRobot.send)"
+    # Drawn after every other axis and only by a profile that pushes (push_impulse not 0), so every
+    # other profile's random stream is as it was before pushes existed.
+    PUSH = "a push on the torso (SimRobot.send)"
+
+
+MODEL, GAINS, SENSORS, COMMANDS, PUSH = Applies
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One reality-gap axis, as its :class:`Profile` field declares it (see :func:`axis`).
+
+    Fields:
+        name: the profile file's key and the :class:`Profile` field.
+        unit: of the file's numbers (``"fraction"`` for a relative axis).
+        components: how many; None (``BODIES``): one per robot body.
+        kind: how the numbers read (:class:`Kind`).
+        applies: who applies the draw (:class:`Applies`).
+        draw: the :class:`ProfileDraw` field it lands in; axes that share one are concatenated
+            in declaration order (``imu_bias``: the angle bias, then the rate bias).
+        doc: what it changes.
+    """
+
+    name: str
+    unit: str
+    components: int | None
+    kind: Kind
+    applies: Applies
+    draw: str
+    doc: str
+
+
+def axis(unit: str, components: int | None, kind: Kind, applies: Applies, doc: str, draw: str | None = None) -> Any:
+    """A :class:`Profile` field for one axis: a :class:`Range` defaulting to the identity (None for
+    an :data:`ABSOLUTE` axis, the model's value kept). ``draw``: the :class:`ProfileDraw` field, when
+    it is not the axis's name."""
+    spec = dict(unit=unit, components=components, kind=kind, applies=applies, draw=draw, doc=doc)
+    return field(default=None if kind.replaces else _ZERO, metadata={"axis": spec})
+
+
 @dataclass(frozen=True)
 class Profile:
     """A named reality-gap profile: one :class:`Range` per axis (see ``profiles.toml``).
 
-    Fields (an omitted axis is its identity):
+    Fields:
         name: ``"nominal"``, a fixed profile's name, or ``"randomised:R"``.
         R: the randomisation level of a template profile; None for fixed ones.
-        link_mass: fractional change of each robot body's mass and inertia (trunk first).
-        com_offset: trunk CoM offset x, y, z, m.
-        joint_damping, joint_frictionloss: added to each joint's viscous damping (N m s/rad)
-            and dry friction (N m).
-        torque_limit: fractional change of each joint's torque limit and stall torque.
-        ground_friction: the sliding friction coefficient itself; None keeps the model's.
-        contact_timeconst: fractional change of the contact time constant (solref[0]).
-        kp, kd: fractional change of the PD gains, one factor for all joints.
-        imu_angle_noise, imu_rate_noise: noise std on roll/pitch/yaw (rad), angular rate (rad/s).
-        imu_angle_bias, imu_rate_bias: per-episode bias, rad and rad/s.
-        encoder_offset: per-episode offset of each joint encoder, rad.
-        encoder_noise: noise std on the joint angles, rad.
-        latency: command delay in policy steps (integer).
-        push_impulse: N s of one push on the torso (0: none), spread over ``PUSH_SECONDS``.
-        push_direction: rad in the floor plane from the world x axis (the walking direction):
-            0 pushes forward, pi/2 to the robot's left, pi backward.
-        push_time: s after the episode's first command at which the push starts.
+        the axes: each declared below by :func:`axis` with its unit, components, kind, who
+            applies it and what it changes. An omitted axis is its identity (factor 1, offset
+            0, no noise, no delay, no push; the model's own ground friction).
     """
 
     name: str
     R: float | None = None
-    link_mass: Range = _ZERO
-    com_offset: Range = _ZERO
-    joint_damping: Range = _ZERO
-    joint_frictionloss: Range = _ZERO
-    torque_limit: Range = _ZERO
-    ground_friction: Range | None = None
-    contact_timeconst: Range = _ZERO
-    kp: Range = _ZERO
-    kd: Range = _ZERO
-    imu_angle_noise: Range = _ZERO
-    imu_rate_noise: Range = _ZERO
-    imu_angle_bias: Range = _ZERO
-    imu_rate_bias: Range = _ZERO
-    encoder_offset: Range = _ZERO
-    encoder_noise: Range = _ZERO
-    latency: Range = _ZERO
-    push_impulse: Range = _ZERO
-    push_direction: Range = _ZERO
-    push_time: Range = _ZERO
+    # The axes, in draw order (it fixes the random stream).
+    link_mass: Range = axis("fraction", BODIES, RELATIVE, MODEL, "each robot body's mass and inertia (trunk first)",
+                            draw="mass_scale")
+    com_offset: Range = axis("m", 3, OFFSET, MODEL, "the trunk's CoM, x, y, z")
+    joint_damping: Range = axis("N m s/rad", N_JOINTS, OFFSET, MODEL, "each joint's viscous damping")
+    joint_frictionloss: Range = axis("N m", N_JOINTS, OFFSET, MODEL, "each joint's dry friction")
+    torque_limit: Range = axis("fraction", N_JOINTS, RELATIVE, MODEL, "each joint's torque limit and stall torque",
+                               draw="torque_scale")
+    ground_friction: Range | None = axis("coefficient", 1, ABSOLUTE, MODEL,
+                                         "the sliding friction of the floor and the robot's geoms")
+    contact_timeconst: Range = axis("fraction", 1, RELATIVE, MODEL, "the contact time constant (solref[0])",
+                                    draw="contact_timeconst_scale")
+    kp: Range = axis("fraction", 1, RELATIVE, GAINS, "the P gain, one factor for all joints", draw="kp_scale")
+    kd: Range = axis("fraction", 1, RELATIVE, GAINS, "the D gain, one factor for all joints", draw="kd_scale")
+    imu_angle_noise: Range = axis("rad", 3, NOISE_STD, SENSORS, "noise on roll, pitch, yaw", draw="imu_noise")
+    imu_rate_noise: Range = axis("rad/s", 3, NOISE_STD, SENSORS, "noise on the angular rate x, y, z", draw="imu_noise")
+    imu_angle_bias: Range = axis("rad", 3, OFFSET, SENSORS, "per-episode bias on roll, pitch, yaw", draw="imu_bias")
+    imu_rate_bias: Range = axis("rad/s", 3, OFFSET, SENSORS, "per-episode bias on the angular rate", draw="imu_bias")
+    encoder_offset: Range = axis("rad", N_JOINTS, OFFSET, SENSORS, "per-episode offset of each joint encoder")
+    encoder_noise: Range = axis("rad", 1, NOISE_STD, SENSORS, "noise on the joint angles, all joints")
+    latency: Range = axis("policy steps", 1, STEPS, COMMANDS, "delay of every command", draw="latency_steps")
+    push_impulse: Range = axis("N s", 1, MAGNITUDE, PUSH, f"one push on the torso (0: none), over {PUSH_SECONDS} s")
+    push_direction: Range = axis("rad", 1, ANGLE, PUSH, "its heading in the floor plane from the world x axis "
+                                 "(the walking direction): 0 forward, pi/2 to the robot's left, pi backward")
+    push_time: Range = axis("s", 1, MAGNITUDE, PUSH, "after the episode's first command, when it starts")
 
     @property
     def is_nominal(self) -> bool:
         """True when every axis is its identity (the draw is the nominal robot)."""
-        return self.ground_friction is None and all(getattr(self, a) == _ZERO for a in ALL_AXES if a != "ground_friction")
+        return all(getattr(self, a.name) == (None if a.kind.replaces else _ZERO) for a in AXES.values())
 
     @property
     def pushes(self) -> bool:
@@ -158,74 +214,114 @@ class Profile:
 
         Every profile consumes the same ``rng.random`` variates (their count depends on
         ``n_bodies`` only), so the generator's later stream never depends on the profile;
-        a nominal profile draws the identity exactly.
+        a nominal profile draws the identity exactly. A profile that pushes then draws the
+        push axes (``Applies.PUSH``).
         """
         if int(n_bodies) != n_bodies or n_bodies < 1:
             raise ValueError(f"n_bodies must be a positive integer, got {n_bodies}")
-        sizes = {a: int(n_bodies) if spec.size is None else spec.size for a, spec in AXES.items()}
-        u = rng.random(sum(sizes.values()))
+        values = self._realise([a for a in AXES.values() if a.applies is not PUSH], rng, int(n_bodies))
+        if self.pushes:  # after the other axes: their variates are the same with or without a push
+            values |= self._realise([a for a in AXES.values() if a.applies is PUSH], rng, int(n_bodies))
+        return ProfileDraw(**{f.name: f.of(values) for f in DRAW_FIELDS.values()})
+
+    def _realise(self, axes: list[Axis], rng: np.random.Generator, n_bodies: int) -> dict[str, np.ndarray | None]:
+        """Each axis's values, uniform in its range (integers for an integer axis), from one block of variates."""
+        sizes = [n_bodies if a.components is None else a.components for a in axes]
+        u = rng.random(sum(sizes))
         values, start = {}, 0
-        for axis, spec in AXES.items():
-            n = sizes[axis]
+        for a, n in zip(axes, sizes):
             ui = u[start: start + n]
             start += n
-            rng_axis = getattr(self, axis)
-            if rng_axis is None:
-                values[axis] = None
+            r = getattr(self, a.name)
+            if r is None:
+                values[a.name] = None
                 continue
             try:
-                lo, hi = rng_axis.bounds(n)
+                lo, hi = r.bounds(n)
             except ValueError as err:
-                raise ValueError(f"profile {self.name!r}, axis {axis}: {err}") from None
-            if spec.kind == "steps":
-                values[axis] = np.minimum(lo + np.floor((hi - lo + 1.0) * ui), hi)
+                raise ValueError(f"profile {self.name!r}, axis {a.name}: {err}") from None
+            if a.kind.integer:
+                values[a.name] = np.minimum(lo + np.floor((hi - lo + 1.0) * ui), hi)
             else:
-                values[axis] = lo + (hi - lo) * ui
-        if self.pushes:  # after the other axes: their variates are the same with or without a push
-            for axis, ui in zip(PUSH_AXES, rng.random(len(PUSH_AXES))):
-                lo, hi = getattr(self, axis).bounds(1)
-                values[axis] = lo + (hi - lo) * ui
-        gf = values["ground_friction"]
-        push = {axis: float(values[axis][0]) for axis in PUSH_AXES} if self.pushes else {}
-        return ProfileDraw(
-            mass_scale=1.0 + values["link_mass"],
-            com_offset=values["com_offset"],
-            joint_damping=values["joint_damping"],
-            joint_frictionloss=values["joint_frictionloss"],
-            torque_scale=1.0 + values["torque_limit"],
-            ground_friction=None if gf is None else float(gf[0]),
-            contact_timeconst_scale=float(1.0 + values["contact_timeconst"][0]),
-            kp_scale=float(1.0 + values["kp"][0]),
-            kd_scale=float(1.0 + values["kd"][0]),
-            imu_bias=np.concatenate([values["imu_angle_bias"], values["imu_rate_bias"]]),
-            imu_noise=np.concatenate([values["imu_angle_noise"], values["imu_rate_noise"]]),
-            encoder_offset=values["encoder_offset"],
-            encoder_noise=float(values["encoder_noise"][0]),
-            latency_steps=int(values["latency"][0]),
-            **push,
-        )
+                values[a.name] = lo + (hi - lo) * ui
+        return values
 
 
-_ARRAY_FIELDS = ("mass_scale", "com_offset", "joint_damping", "joint_frictionloss", "torque_scale",
-                 "imu_bias", "imu_noise", "encoder_offset")
+def _axes_of(profile_cls: type) -> dict[str, Axis]:
+    """The axes a profile class declares (its fields made by :func:`axis`), in declaration order."""
+    specs = {f.name: f.metadata["axis"] for f in fields(profile_cls) if "axis" in f.metadata}
+    return {name: Axis(name, **{**spec, "draw": spec["draw"] or name}) for name, spec in specs.items()}
+
+
+AXES: dict[str, Axis] = _axes_of(Profile)  # axis name -> its declaration, in draw order
+
+
+@dataclass(frozen=True)
+class _DrawField:
+    """One :class:`ProfileDraw` field and the axes that land in it, in declaration order (one kind
+    and one applier: :func:`_check_declarations`)."""
+
+    name: str
+    axes: tuple[Axis, ...]
+    kind: Kind = field(init=False)
+    applies: Applies = field(init=False)
+    scalar: bool = field(init=False)  # one axis of one component: a number, else an array
+    size: int | None = field(init=False)  # components; None: one per robot body
+
+    def __post_init__(self):
+        sizes = [a.components for a in self.axes]
+        for name, value in (("kind", self.axes[0].kind), ("applies", self.axes[0].applies),
+                            ("scalar", sizes == [1]), ("size", None if None in sizes else sum(sizes))):
+            object.__setattr__(self, name, value)
+
+    @property
+    def annotation(self) -> str:
+        """The :class:`ProfileDraw` field's type, as written there."""
+        if not self.scalar:
+            return "np.ndarray"
+        return "float | None" if self.kind.replaces else "int" if self.kind.integer else "float"
+
+    def changed(self, value) -> bool:
+        """True when a draw's ``value`` of this field is not its identity."""
+        identity = self.kind.identity
+        return value is not None if identity is None else bool(np.any(value != identity))
+
+    def of(self, values: dict[str, np.ndarray | None]):
+        """This field of a draw from its axes' values (axes not drawn: the identity)."""
+        if any(a.name not in values for a in self.axes):
+            return self.kind.identity
+        parts = [values[a.name] for a in self.axes]
+        if any(p is None for p in parts):  # an absolute axis the profile leaves to the model
+            return None
+        v = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        v = 1.0 + v if self.kind.factor else v
+        if self.scalar:
+            return int(v[0]) if self.kind.integer else float(v[0])
+        return v
+
+
+def _draw_fields(axes: dict[str, Axis]) -> dict[str, _DrawField]:
+    grouped: dict[str, list[Axis]] = {}
+    for a in axes.values():
+        grouped.setdefault(a.draw, []).append(a)
+    return {name: _DrawField(name, tuple(group)) for name, group in grouped.items()}
+
+
+DRAW_FIELDS: dict[str, _DrawField] = _draw_fields(AXES)
+_ARRAY_FIELDS = tuple(f for f in DRAW_FIELDS.values() if not f.scalar)
 
 
 @dataclass(frozen=True, eq=False)
 class ProfileDraw:
     """One episode's realisation of a :class:`Profile` (arrays are read-only).
 
-    Fields:
-        mass_scale: (n_bodies,) factor on mass and inertia of model bodies 1..nbody-1 (trunk first).
-        com_offset: (3,) added to the trunk's CoM, m.
-        joint_damping, joint_frictionloss: (12,) added to the joints' nominal values.
-        torque_scale: (12,) factor on each joint's torque limit and stall torque.
-        ground_friction: sliding friction of floor and robot geoms; None keeps the model's.
-        contact_timeconst_scale: factor on the contact time constant solref[0].
-        kp_scale, kd_scale: factors on the PD gains the joints really apply.
-        imu_bias, imu_noise: (6,) bias and noise std on roll, pitch, yaw (rad) and
-            omega x, y, z (rad/s).
-        encoder_offset: (12,) rad. encoder_noise: std, rad. latency_steps: policy steps.
-        push_impulse (N s), push_direction (rad), push_time (s): the episode's push (0 N s: none).
+    A field holds the :class:`Profile` axes that name it as their ``draw`` (see their declarations
+    there for units and meaning): a relative axis as its factor 1 + value (the ``*_scale`` fields),
+    an absolute one as the value itself (None: the model's). An axis of one component is a number
+    (an int for ``latency_steps``); other fields are arrays of their axes' components, concatenated
+    in declaration order: ``mass_scale`` (n_bodies,) for model bodies 1..nbody-1, trunk first;
+    ``imu_bias`` and ``imu_noise`` (6,): roll, pitch, yaw (rad), then omega x, y, z (rad/s). A number
+    given for an array of fixed size is every component's value. ``push_impulse`` 0 N s is no push.
     """
 
     mass_scale: np.ndarray
@@ -247,41 +343,43 @@ class ProfileDraw:
     push_time: float = 0.0
 
     def __post_init__(self):
-        shapes = {"com_offset": 3, "joint_damping": N_JOINTS, "joint_frictionloss": N_JOINTS,
-                  "torque_scale": N_JOINTS, "imu_bias": 6, "imu_noise": 6, "encoder_offset": N_JOINTS}
-        for name in _ARRAY_FIELDS:
-            a = np.array(getattr(self, name), float)
-            if name == "torque_scale" and a.ndim == 0:
-                a = np.full(N_JOINTS, float(a))
-            if a.ndim != 1 or (name in shapes and a.shape[0] != shapes[name]):
-                raise ValueError(f"ProfileDraw.{name}: expected shape ({shapes.get(name, 'n_bodies')},), got {a.shape}")
+        for f in _ARRAY_FIELDS:
+            a = np.array(getattr(self, f.name), float)
+            if a.ndim == 0 and f.size is not None:
+                a = np.full(f.size, float(a))
+            if a.ndim != 1 or (f.size is not None and a.shape[0] != f.size):
+                raise ValueError(f"ProfileDraw.{f.name}: expected shape ({f.size or 'n_bodies'},), got {a.shape}")
             a.setflags(write=False)
-            object.__setattr__(self, name, a)
+            object.__setattr__(self, f.name, a)
 
     @classmethod
     def identity(cls, n_bodies: int) -> "ProfileDraw":
         """The nominal robot's draw."""
         return Profile(NOMINAL).draw(np.random.default_rng(0), n_bodies)
 
+    def _changes(self, applies: Applies) -> bool:
+        """True when a field applied by ``applies`` is not its identity."""
+        return any(f.changed(getattr(self, f.name)) for f in DRAW_FIELDS.values() if f.applies is applies)
+
     @property
     def has_physical_change(self) -> bool:
         """True when the model differs from nominal (masses, CoM, joints, torque, contact)."""
-        return not (np.all(self.mass_scale == 1.0) and not self.com_offset.any()
-                    and not self.joint_damping.any() and not self.joint_frictionloss.any()
-                    and np.all(self.torque_scale == 1.0) and self.ground_friction is None
-                    and self.contact_timeconst_scale == 1.0)
+        return self._changes(MODEL)
 
     @property
     def has_sensor_error(self) -> bool:
         """True when the IMU or encoders read anything but the truth (latency excluded)."""
-        return bool(self.imu_bias.any() or self.imu_noise.any() or self.encoder_offset.any() or self.encoder_noise)
+        return self._changes(SENSORS)
+
+    @property
+    def pushes(self) -> bool:
+        """True when the episode has a push (its direction and time matter only then)."""
+        return self.push_impulse != 0.0
 
     @property
     def is_identity(self) -> bool:
-        """The nominal robot: no physical change, exact gains and sensors, no latency."""
-        return (not self.has_physical_change and not self.has_sensor_error
-                and self.kp_scale == 1.0 and self.kd_scale == 1.0 and self.latency_steps == 0
-                and self.push_impulse == 0.0)
+        """The nominal robot: no physical change, exact gains and sensors, no latency, no push."""
+        return not (any(self._changes(a) for a in Applies if a is not PUSH) or self.pushes)
 
     def as_dict(self) -> dict:
         """Plain values (lists, floats, ints), e.g. for a run's log."""
@@ -290,10 +388,40 @@ class ProfileDraw:
     def __eq__(self, other) -> bool:
         if not isinstance(other, ProfileDraw):
             return NotImplemented
-        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) if f.name in _ARRAY_FIELDS
-                   else getattr(self, f.name) == getattr(other, f.name) for f in fields(self))
+        return all(getattr(self, f) == getattr(other, f) if DRAW_FIELDS[f].scalar
+                   else np.array_equal(getattr(self, f), getattr(other, f)) for f in DRAW_FIELDS)
 
     __hash__ = None
+
+
+_DRAW_TYPES = {"np.ndarray": np.ndarray, "float | None": float | None, "int": int, "float": float}
+
+
+def _check_declarations(profile_cls: type = Profile, draw_cls: type = ProfileDraw) -> None:
+    """Refuse (TypeError) axes that the two dataclasses do not match: an axis field of ``profile_cls``
+    typed other than ``Range`` (``Range | None`` for an absolute axis), axes sharing a draw field
+    with different kinds or appliers, or ``draw_cls`` fields other than the draw fields the axes
+    name, each typed as its axes make it. Run at import, so that a new axis fails there, saying
+    what to add."""
+    axes, types = _axes_of(profile_cls), get_type_hints(profile_cls)
+    for a in axes.values():
+        want = Range | None if a.kind.replaces else Range
+        if types[a.name] != want:
+            raise TypeError(f"axis {a.name}: the Profile field must be typed {want}, got {types[a.name]}")
+    draws, have = _draw_fields(axes), get_type_hints(draw_cls)
+    for f in draws.values():
+        if len({(a.kind, a.applies) for a in f.axes}) != 1:
+            raise TypeError(f"ProfileDraw.{f.name}: its axes {[a.name for a in f.axes]} differ in kind or applier")
+        if f.name not in have:
+            raise TypeError(f"axis {f.axes[0].name} lands in ProfileDraw.{f.name}, which is not a field: "
+                            f"add `{f.name}: {f.annotation}` to ProfileDraw")
+        if have[f.name] != _DRAW_TYPES[f.annotation]:
+            raise TypeError(f"ProfileDraw.{f.name} must be typed {f.annotation}, got {have[f.name]}")
+    if extra := sorted(have.keys() - draws.keys()):
+        raise TypeError(f"ProfileDraw.{extra[0]} is no axis's draw field")
+
+
+_check_declarations()
 
 
 # --- the file ------------------------------------------------------------------------------------
@@ -339,7 +467,7 @@ def _parse_range(value, axis: str) -> Range:
                 highs.append(float(v[1]))
             else:
                 raise ValueError(f"axis {axis}: bad component {v!r} (a number or [low, high])")
-        size = ALL_AXES[axis].size
+        size = AXES[axis].components
         if size is not None and len(lows) != size:
             raise ValueError(f"axis {axis}: {len(lows)} components given, the axis has {size}")
         return Range(tuple(lows), tuple(highs))
@@ -347,22 +475,14 @@ def _parse_range(value, axis: str) -> Range:
 
 
 def _check_range(r: Range, axis: str) -> None:
-    kind = ALL_AXES[axis].kind
+    refuses = AXES[axis].kind.refuses
     for lo, hi in zip(r.low, r.high):
         if not (math.isfinite(lo) and math.isfinite(hi)):
             raise ValueError(f"axis {axis}: non-finite bound")
         if lo > hi:
             raise ValueError(f"axis {axis}: low {lo} > high {hi}")
-        if kind == "relative" and lo < -1.0:
-            raise ValueError(f"axis {axis}: a fractional change below -1 ({lo}) makes a negative factor")
-        if kind == "std" and lo < 0.0:
-            raise ValueError(f"axis {axis}: a noise std cannot be negative ({lo})")
-        if kind == "value" and lo <= 0.0:
-            raise ValueError(f"axis {axis}: must be positive ({lo})")
-        if kind == "magnitude" and lo < 0.0:
-            raise ValueError(f"axis {axis}: cannot be negative ({lo})")
-        if kind == "steps" and (lo < 0 or lo != int(lo) or hi != int(hi)):
-            raise ValueError(f"axis {axis}: must be non-negative integers ({lo}, {hi})")
+        if (problem := refuses(lo, hi)) is not None:
+            raise ValueError(f"axis {axis}: {problem}")
 
 
 def _parse_template_axis(value, axis: str) -> _TemplateAxis:
@@ -380,7 +500,7 @@ def _parse_template_axis(value, axis: str) -> _TemplateAxis:
         scaled = (scaled, scaled)
     elif not (isinstance(scaled, list) and len(scaled) == 2 and all(isinstance(s, bool) for s in scaled)):
         raise ValueError(f"axis {axis}: scaled must be true, false or [low, high] booleans, got {scaled!r}")
-    if ALL_AXES[axis].kind == "steps" and any(scaled):
+    if AXES[axis].kind.integer and any(scaled):
         raise ValueError(f"axis {axis}: an integer axis cannot scale with R (write scaled = false)")
     r = _parse_range(value, axis)
     _check_range(r, axis)
@@ -414,9 +534,9 @@ def _parse_file(path: Path) -> _Catalogue:
         is_template = table.pop("template", False)
         if not isinstance(is_template, bool):
             fail(f"profile [{name}]: template must be true or false")
-        unknown = sorted(set(table) - set(ALL_AXES))
+        unknown = sorted(set(table) - set(AXES))
         if unknown:
-            fail(f"profile [{name}]: unknown axis {', '.join(map(repr, unknown))}; axes are {', '.join(ALL_AXES)}")
+            fail(f"profile [{name}]: unknown axis {', '.join(map(repr, unknown))}; axes are {', '.join(AXES)}")
         try:
             if is_template:
                 templates[name] = {axis: _parse_template_axis(v, axis) for axis, v in table.items()}
