@@ -5,7 +5,7 @@ import functools
 import json
 from pathlib import Path
 
-from arrl.learning.config import TrainConfig, applicable
+from arrl.learning.config import TrainConfig, applicable, default_config
 
 ROSE = json.loads((Path(__file__).parents[1] / "robots" / "mini_cheetah" / "theta" / "rose.json").read_text())["theta"]
 
@@ -28,7 +28,7 @@ def tiny(**changes) -> TrainConfig:
     family = changes.get("agent", TrainConfig.agent), changes.get("optimiser", TrainConfig.optimiser)
     merged = {**applicable(TINY, *family), **changes}  # TINY's ARRL-only values left out, as a preset's
     merged["rl"] = {**TINY["rl"], **changes.get("rl", {})}
-    return TrainConfig(**merged)
+    return default_config(**merged)
 
 
 @functools.lru_cache(maxsize=None)

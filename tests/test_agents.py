@@ -14,12 +14,17 @@ from arrl.learning.residual_td3 import ResidualTD3
 SMALL = dict(learning_starts=50, batch_size=32, net_arch=(16, 16), zero_init_residual=False)
 
 
+def rl_config(**fields) -> RLConfig:
+    """An RLConfig from its fields by name, each section's in the flat form of older files."""
+    return RLConfig.from_dict(fields)
+
+
 def pendulum():
     return DummyVecEnv([lambda: gym.make("Pendulum-v1")])
 
 
 def trained(name: str, steps: int = 300, **rl):
-    model = make_agent(name, pendulum(), RLConfig(**{**SMALL, **rl}), seed=3, total_steps=steps)
+    model = make_agent(name, pendulum(), rl_config(**{**SMALL, **rl}), seed=3, total_steps=steps)
     model.learn(steps)
     return model
 
@@ -57,7 +62,7 @@ def test_penalty_survives_save_and_load(tmp_path):
 
 def test_penalty_needs_an_agent_that_has_it():
     with pytest.raises(ValueError, match="no residual penalty"):
-        make_agent("sac", pendulum(), RLConfig(**SMALL, residual_penalty=0.3), seed=0, total_steps=100)
+        make_agent("sac", pendulum(), rl_config(**SMALL, residual_penalty=0.3), seed=0, total_steps=100)
     with pytest.raises(ValueError, match=">= 0"):
         ResidualTD3("MlpPolicy", pendulum(), residual_penalty=-1.0)
 
@@ -71,9 +76,9 @@ def test_a_warmup_on_the_policy_plays_the_zero_residual_with_its_noise_not_unifo
     assert 0.05 < np.std(stored(policy)) < 0.15  # 0 + N(0, 0.1)
     assert torch.equal(actor_vector(uniform), actor_vector(policy))  # no update yet in either
     with pytest.raises(ValueError, match="no warm-up on its policy"):
-        make_agent("sac", pendulum(), RLConfig(**SMALL, warmup="policy"), seed=0, total_steps=100)
-    with pytest.raises(ValueError, match="rl.warmup"):
-        RLConfig(warmup="gentle")
+        make_agent("sac", pendulum(), rl_config(**SMALL, warmup="policy"), seed=0, total_steps=100)
+    with pytest.raises(ValueError, match="rl.off_policy.warmup"):
+        rl_config(warmup="gentle")
 
 
 def test_an_agent_saved_by_sb3_td3_loads_as_plain_td3(tmp_path):
@@ -116,7 +121,7 @@ def test_ars_is_sb3_contribs_search_and_its_callback_sees_every_counted_step():
 
     from arrl.learning.residual_ars import ResidualARS
 
-    config = RLConfig(n_delta=2, delta_std=0.05)
+    config = rl_config(n_delta=2, delta_std=0.05)
     ours = make_agent("ars", pendulum(), config, seed=3, total_steps=1600)
     assert isinstance(ours, ResidualARS) and not np.any(ours.policy.parameters_to_vector())  # a zero residual
     recorder = _Recorder()
@@ -139,7 +144,7 @@ def test_ars_envs_play_the_policy_the_agent_would():
     from arrl.learning.vec_env import EpisodeMonitor
 
     env = EpisodeMonitor(BipedalWalkEnv(gait="rose", max_steps=40, profile="randomised:0.1"))
-    model = make_agent("ars", DummyVecEnv([lambda: env]), RLConfig(n_delta=2), seed=0, total_steps=1000)
+    model = make_agent("ars", DummyVecEnv([lambda: env]), rl_config(n_delta=2), seed=0, total_steps=1000)
     weights = np.random.default_rng(1).normal(0.0, 0.05, model.policy.parameters_to_vector().shape)
     model.policy.load_from_vector(weights)
     env.reset(seed=7)
@@ -157,14 +162,15 @@ def test_ars_envs_play_the_policy_the_agent_would():
 
 
 def test_ars_settings_resolve_and_refuse_bad_values():
-    assert RLConfig().n_top == 4 and RLConfig(n_delta=3).n_top == 1 and RLConfig(n_delta=8, n_top=8).n_top == 8
+    assert rl_config().ars.n_top == 4 and rl_config(n_delta=3).ars.n_top == 1
+    assert rl_config(n_delta=8, n_top=8).ars.n_top == 8
     for bad, match in (({"n_top": 9}, "n_top must be an integer in"), ({"n_top": 0}, "n_top"),
                        ({"delta_std": 0.0}, "delta_std must be > 0"), ({"n_delta": 0}, "n_delta must be an integer"),
                        ({"candidate_episodes": 0}, "candidate_episodes")):
         with pytest.raises(ValueError, match=match):
-            RLConfig(**bad)
+            rl_config(**bad)
     with pytest.raises(ValueError, match="no residual penalty"):
-        make_agent("ars", pendulum(), RLConfig(residual_penalty=0.3), seed=0, total_steps=100)
+        make_agent("ars", pendulum(), rl_config(residual_penalty=0.3), seed=0, total_steps=100)
 
 
 class _Order(DummyVecEnv):
@@ -186,7 +192,7 @@ class _Order(DummyVecEnv):
 @pytest.mark.parametrize("name", ["td3", "sac"])
 def test_overlapped_updates_run_while_a_step_is_out_one_update_behind(name):
     log = []
-    model = make_agent(name, _Order(log), RLConfig(**SMALL, overlap_updates=True), seed=3, total_steps=120)
+    model = make_agent(name, _Order(log), rl_config(**SMALL, overlap_updates=True), seed=3, total_steps=120)
     train = type(model).__mro__[2].train  # SB3's own update, below the mixin
 
     def noted(self, *args, **kwargs):
@@ -211,4 +217,4 @@ def test_overlapped_updates_run_while_a_step_is_out_one_update_behind(name):
 
 def test_overlap_needs_an_agent_that_has_it():
     with pytest.raises(ValueError, match="cannot overlap"):
-        make_agent("stable_baselines3:TD3", pendulum(), RLConfig(**SMALL, overlap_updates=True), seed=0, total_steps=100)
+        make_agent("stable_baselines3:TD3", pendulum(), rl_config(**SMALL, overlap_updates=True), seed=0, total_steps=100)

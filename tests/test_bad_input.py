@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from arrl.cli.main import main
-from arrl.learning.config import TrainConfig
+from arrl.learning.config import default_config
 from arrl.learning.trainer import Trainer
 
 
@@ -21,8 +21,8 @@ from arrl.learning.trainer import Trainer
 def files(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("inputs")
     run = root / "run"  # a finished pure black-box run
-    Trainer(TrainConfig(agent="none", optimiser="cmaes", steps=120, eval_every=60, checkpoint_every=60,
-                        eval_episodes=1, video_seconds=0, env_kwargs={"max_steps": 60}),
+    Trainer(default_config("none", "cmaes", steps=120, eval_every=60, checkpoint_every=60,
+                           eval_episodes=1, video_seconds=0, env_kwargs={"max_steps": 60}),
             run, show_progress=False, log=lambda _: None).run()
     broken_config = root / "broken-config"
     broken_config.mkdir()

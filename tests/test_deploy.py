@@ -28,7 +28,7 @@ def _env_episode(run, profile, seed, steps=1000):
     from arrl.envs.run import make_env
 
     config, _, policy = load_best(run)
-    env = make_env(replace(config, env_kwargs={**config.env_kwargs.to_dict(), "max_steps": steps}), profile)
+    env = make_env(replace(config, env_kwargs={**config.env_kwargs, "max_steps": steps}), profile)
     env.set_theta(json.loads((run / "best" / "theta.json").read_text())["theta"])
     actions = []
     result = env_episode(env, lambda obs: actions.append(np.asarray(policy(obs), float)) or actions[-1], seed=seed)

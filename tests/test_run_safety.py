@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from arrl.cli.main import main
-from arrl.learning.config import TrainConfig, applicable
+from arrl.learning.config import TrainConfig, applicable, default_config
 from arrl.learning.rundir import RunDir, RunError, RunLock
 from arrl.learning.trainer import Trainer
 
@@ -217,7 +217,7 @@ def tiny(**changes) -> TrainConfig:
     family = changes.get("agent", BASE["agent"]), changes.get("optimiser", BASE["optimiser"])
     merged = {**applicable(BASE, *family), **changes}  # BASE's ARRL-only values left out, as a preset's
     merged["rl"] = {**BASE["rl"], **changes.get("rl", {})}
-    return TrainConfig(**merged)
+    return default_config(**merged)
 
 
 def _stop_after(monkeypatch, checkpoints: int) -> None:

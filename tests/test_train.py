@@ -349,7 +349,7 @@ def test_bad_env_kwargs_are_refused_before_any_env_is_built(env_kwargs, named):
     ("tau", 0.0), ("learning_rate", -1e-3), ("learning_starts", -1), ("net_arch", (64, 0)), ("ent_coef", -0.1),
 ])
 def test_a_bad_rl_value_is_refused_naming_its_field(field, value):
-    with pytest.raises(ValueError, match=f"rl.{field}"):
+    with pytest.raises(ValueError, match=rf"rl\.(\w+\.)?{field}"):  # rl.batch_size, rl.ppo.n_steps
         TrainConfig(rl={field: value})
 
 

@@ -11,8 +11,11 @@ Ranges are the dataclasses' own checks, run after these.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
 import math
+import textwrap
 import types
 import typing
 from functools import lru_cache
@@ -107,3 +110,16 @@ def conform_instance(obj, prefix: str = "", skip: tuple[str, ...] = ()) -> None:
     for name, hint in field_types(type(obj)).items():
         if name not in skip:
             object.__setattr__(obj, name, conform(getattr(obj, name), hint, f"{prefix}{name}"))
+
+
+@lru_cache(maxsize=None)
+def field_docs(cls) -> dict:
+    """{field name: its docstring} of a dataclass written in the attribute-docstring style (a string
+    literal right after the field), whitespace folded to single spaces; a field without one is absent."""
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    docs = {}
+    for field, after in zip(body, body[1:]):
+        if (isinstance(field, ast.AnnAssign) and isinstance(field.target, ast.Name) and isinstance(after, ast.Expr)
+                and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+            docs[field.target.id] = " ".join(after.value.value.split())
+    return docs

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,10 +10,11 @@ from arrl import limits
 from arrl.controllers.gaits import GAITS
 from arrl.envs.bipedal import RESIDUAL_FORMS
 from arrl.experiments.evaluate import DEFAULT_SEED
-from arrl.learning.agents import AGENTS
-from arrl.learning.config import DEFAULT_PRESET, PRESETS, applicable, resolve_config
+from arrl.learning.agents import AGENTS, RL_SECTIONS, RLConfig
+from arrl.learning.config import DEFAULT_PRESET, PRESETS, TrainConfig, applicable, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.robots import DEFAULT_ROBOT
+from arrl.typed import field_docs
 from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
                              writable_folder)
 
@@ -29,27 +31,17 @@ def register(subparsers) -> None:
                     "family contradicts is refused.",
     )
     p.add_argument("--preset", choices=tuple(PRESETS), help=f"base settings (default {DEFAULT_PRESET})")
-    p.add_argument("--agent", help=f"{' | '.join(AGENTS)} | none | module:Class (any SB3-API agent)")
-    p.add_argument("--optimiser", choices=(*OPTIMISERS, "none"))
-    p.add_argument("--gait", choices=GAITS)
-    p.add_argument("--steps", type=bounded(limits.TRAIN_STEPS),
-                   help=with_limit("env steps of the main phase (t_max); with --resume: may only grow", limits.TRAIN_STEPS))
-    p.add_argument("--seed", type=bounded(limits.SEED), help=with_limit("seed of everything (default 0)", limits.SEED))
-    p.add_argument("--residual-form", choices=RESIDUAL_FORMS,
-                   help="additive: the paper's a' = pi + pi_theta'; integrated: the original code's hind offsets")
-    p.add_argument("--profile", help="reality-gap profile of the training envs (nominal, randomised:R, ...)")
-    p.add_argument("--eval-profile", help="profile of the evaluations that pick the best policy")
-    p.add_argument("--n-envs", type=bounded(limits.TRAIN_ENVS),
-                   help=with_limit("training envs of the RL phase (one subprocess each, unless --env-workers)",
-                                   limits.TRAIN_ENVS))
-    p.add_argument("--env-workers", type=bounded(limits.ENV_WORKERS),
-                   help=with_limit("subprocesses the training envs are spread over, each stepping its share in turn "
-                                   "(0: all in the trainer's process; default: one per env)", limits.ENV_WORKERS))
+    for name in FIELD_OPTIONS:
+        add_field_option(p, name, **FIELD_OPTIONS[name])
     p.add_argument("--out", help="run folder (default runs/<preset>-[<robot>-]<agent>-<optimiser>-<gait>-s<seed>)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run folder's newest complete checkpoint; other options must agree with the "
                         "run's config (only --steps may grow, recorded in its history)")
-    p.add_argument("--config", help="JSON file of TrainConfig fields (nested 'rl' for RL settings)")
+    sections = ", ".join(f"'{name}' of {cls.__name__} fields" for name, cls in RL_SECTIONS.items())
+    p.add_argument("--config", help=f"JSON file of TrainConfig fields: 'rl' a table of {RLConfig.__name__} fields "
+                                    f"with a table per algorithm ({sections}; a section's field may also stand in 'rl' "
+                                    "itself, as older files wrote it), 'env_kwargs' one of BipedalWalkConfig fields "
+                                    "(docs/training.md)")
     p.add_argument("--no-progress", action="store_true", help="no live progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_train)
@@ -71,15 +63,30 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_evaluate)
 
 
-# options of ``arrl train`` that set a TrainConfig field of the same name (and --steps, which a resume may grow)
-_FIELD_OPTIONS = ("robot", "agent", "optimiser", "gait", "seed", "residual_form", "profile", "eval_profile", "n_envs",
-                  "env_workers")
+# options of ``arrl train`` that set the TrainConfig field of the same name, each with its help made from
+# the field's docstring (and the field's limit), and argparse's other arguments
+FIELD_OPTIONS = {"agent": {"metavar": f"{{{','.join(AGENTS)},none,module:Class}}"},
+                 "optimiser": {"choices": (*OPTIMISERS, "none")}, "gait": {"choices": GAITS}, "steps": {}, "seed": {},
+                 "residual_form": {"choices": RESIDUAL_FORMS}, "profile": {}, "eval_profile": {}, "n_envs": {},
+                 "env_workers": {"limit": limits.ENV_WORKERS}}
+# ... those a resume checks against the run (--robot is every command's; --steps may grow)
+_FIELD_OPTIONS = ("robot", *(name for name in FIELD_OPTIONS if name != "steps"))
+
+
+def add_field_option(parser, name: str, limit=None, **kwargs) -> None:
+    """``--name`` for TrainConfig's field ``name``: its help the field's docstring, its type (and the
+    range the help states) the field's limit, or ``limit``."""
+    limit = limit or {f.name: f for f in dataclasses.fields(TrainConfig)}[name].metadata.get("limit")
+    text = field_docs(TrainConfig)[name]
+    if limit is not None:
+        kwargs.update(type=bounded(limit), help=with_limit(text, limit))
+    else:
+        kwargs.update(help=text.replace("%", "%%"))
+    parser.add_argument(f"--{name.replace('_', '-')}", **kwargs)
 
 
 def _resume_config(args):
     """The run's own config; every option given must agree with it (``--steps`` may only grow)."""
-    import dataclasses
-
     from arrl.experiments.policy import load_run_config
 
     config = load_run_config(args.out)

@@ -17,7 +17,7 @@ def make_env(config: "TrainConfig", profile: str | None = None, training: bool =
     ``training``: an RL-phase training env, the only one with the run's ``progressive_starts``;
     every other (evaluation, black-box episodes, deployment's direct rows) starts at full weight.
     """
-    options = config.env_kwargs.to_dict()
+    options = dict(config.env_kwargs)
     if not training:
         options["progressive_starts"] = 0.0
     return BipedalWalkEnv(

@@ -98,7 +98,7 @@ def evaluate_progressive(run: str | Path, profile: str | None, episodes: int, se
 
 def _source(path: Path):
     """(label, train config, env factory theta', policy or None) of a run folder or a theta' JSON file."""
-    from arrl.learning.config import TrainConfig
+    from arrl.learning.config import default_config
 
     if path.is_dir():
         from arrl.experiments.policy import load_best
@@ -115,7 +115,7 @@ def _source(path: Path):
     from arrl.controllers.base_controller import as_theta
     from arrl.experiments.rollout import params_robot
 
-    config = TrainConfig(robot=params_robot(path), agent="none", gait=gait)
+    config = default_config("none", robot=params_robot(path), gait=gait)
     return f"{path.stem} theta' (bb, {gait})", config, as_theta(theta, gait), None
 
 

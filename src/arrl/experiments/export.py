@@ -88,7 +88,7 @@ def deploy_spec(config, env, run: Path | str) -> DeploySpec:
         joint_limits=tuple(map(tuple, params.joint_ranges.tolist())), torque_limits=tuple(params.torque_limits.tolist()),
         robot=c.robot, controller=asdict(c.controller_config), pitch_limit=c.pitch_limit,
         trained_profile=config.profile, eval_profile=config.eval_profile,
-        env=config.env_kwargs.to_dict(),
+        env=dict(config.env_kwargs),
         source={"run": str(run), "agent": config.agent, "optimiser": config.optimiser, "family": config.family,
                 "seed": config.seed},
     )

@@ -28,7 +28,7 @@ from arrl.controllers.gaits import check_gait
 from arrl.envs.bipedal import BipedalWalkConfig
 from arrl.experiments.rollout import RolloutConfig, run_rollout
 from arrl.robots import DEFAULT_ROBOT
-from arrl.learning.config import TrainConfig
+from arrl.learning.config import TrainConfig, default_config
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
 
@@ -72,8 +72,8 @@ class GaitSearchConfig:
         robot = env_kwargs.pop("robot", DEFAULT_ROBOT)
         # an upper bound: the search ends when the optimiser's budget is spent
         steps = self.budget * self.episodes_per_candidate * BipedalWalkConfig(**env_kwargs).max_steps
-        return TrainConfig(
-            robot=robot, agent="none", optimiser=self.optimiser, gait=self.gait, seed=self.seed, steps=steps,
+        return default_config(
+            "none", self.optimiser, robot=robot, gait=self.gait, seed=self.seed, steps=steps,
             profile=profile, eval_profile=profile, env_kwargs=env_kwargs,
             optimiser_budget=self.budget, optimiser_sigma=self.sigma,
             theta0="middle" if self.theta0 is None else tuple(self.theta0),

@@ -9,11 +9,11 @@ agents take their own hyperparameters from :class:`RLConfig`.
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from arrl.typed import conform_instance
+from arrl.typed import check_fields, conform_instance
 
 # "td3" is SB3's TD3; its subclass only adds the optional residual penalty (0: SB3's update unchanged)
 AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "arrl.learning.overlap:OverlapSAC",
@@ -22,85 +22,201 @@ AGENTS = {"td3": "arrl.learning.residual_td3:ResidualTD3", "sac": "arrl.learning
 DEFAULT_LEARNING_RATE = {"td3": 1e-3, "sac": 3e-4, "ppo": 3e-4, "ars": 0.02}
 
 
-@dataclass
-class RLConfig:
-    """RL hyperparameters; the off-policy defaults are the original's (tf2rl TD3 and SAC)."""
+@dataclass(frozen=True)
+class OffPolicyConfig:
+    """TD3's and SAC's own hyperparameters (SB3's names); the defaults are the original's (tf2rl)."""
 
-    learning_rate: float | None = None  # None: 1e-3 for TD3, 3e-4 for SAC and PPO, 0.02 for ARS
-    batch_size: int = 256
-    buffer_size: int = 1_000_000  # capped at the run's total steps
-    gamma: float = 0.99
-    learning_starts: int = 10_000  # warm-up steps before the first update
-    # off-policy warm-up actions: "uniform", random in the action box (SB3's, the original's); "policy",
-    # the zero-initialised policy with the exploration noise (TD3): the base controller walks meanwhile
+    buffer_size: int = 1_000_000
+    """Replay buffer size, capped at the run's total steps."""
+    learning_starts: int = 10_000
+    """Warm-up env steps before the first update."""
     warmup: str = "uniform"
-    tau: float = 0.005  # target network soft-update rate
-    net_arch: tuple[int, ...] = (256, 256)  # actor and critics, ReLU
-    train_freq: int = 1  # off-policy: vec-env steps (one step of every training env) between updates
-    gradient_steps: int = 1  # off-policy: gradient steps per update
-    # off-policy: gradient steps per env step; set, it overrides gradient_steps as
-    # round(ratio * n_envs * train_freq) (FastTD3: many envs, fewer updates per env step)
+    """Warm-up actions: "uniform", random in the action box (SB3's, the original's); "policy", the
+    zero-initialised policy with the exploration noise (TD3): the base controller walks meanwhile."""
+    tau: float = 0.005
+    """Target network soft-update rate."""
+    train_freq: int = 1
+    """Vec-env steps (one step of every training env) between updates."""
+    gradient_steps: int = 1
+    """Gradient steps per update."""
     updates_per_env_step: float | None = None
-    # off-policy (TD3, SAC): each update runs during the next env step, while the env workers
-    # step (the next action comes from the policy one update earlier; arrl.learning.overlap)
+    """Gradient steps per env step; set, it overrides gradient_steps as round(ratio * n_envs * train_freq)
+    (FastTD3: many envs, fewer updates per env step); None: gradient_steps as given."""
     overlap_updates: bool = False
-    exploration_noise: float = 0.1  # TD3: Gaussian action noise std
-    target_noise: float = 0.2  # TD3: target policy smoothing noise
-    target_noise_clip: float = 0.5  # TD3
-    policy_delay: int = 2  # TD3: actor update every N critic updates
-    sac_alpha: float = 0.2  # SAC: fixed entropy coefficient
-    residual_penalty: float = 0.0  # TD3: weight of mean(a^2) against Q / mean|Q| in the actor loss (0: plain TD3)
-    actor_burnin_steps: int = 0  # RL steps during which only the critics learn (the actor stays as initialised)
-    zero_init_residual: bool = True  # actor's output layer starts at zero: the first policy adds nothing to pi_theta'
-    # on-policy (PPO): SB3's names; batch_size above is PPO's minibatch
-    n_steps: int = 1024  # env steps per env between updates (rollout = n_steps x n_envs)
-    n_epochs: int = 10  # passes over each rollout
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    log_std_init: float = -1.5  # initial log-std of the Gaussian policy: a small exploring residual (std 0.22)
-    # random search (ARS): a linear policy (Mania et al. 2018; net_arch unused), each of its 2 x n_delta
-    # perturbed copies played for candidate_episodes episodes with its mean action, no action noise
-    n_delta: int = 8  # ARS: random directions per iteration
-    # ARS: directions kept for the step; None: the better half, n_delta // 2 (Mania et al.'s b < N), resolved
-    # so in config.json (the quick preset: 4 of 8)
-    n_top: int | None = None
-    delta_std: float = 0.03  # ARS: std of a weight perturbation
-    candidate_episodes: int = 1  # ARS: episodes per candidate (the training envs play different candidates side by side)
-    torch_threads: int = 1  # intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared
-    extra: dict = field(default_factory=dict)  # passed to the agent's constructor as-is
+    """Each update runs during the next env step, while the env workers step (the next action comes
+    from the policy one update earlier; arrl.learning.overlap)."""
+    exploration_noise: float = 0.1
+    """TD3: std of the Gaussian action noise."""
+    target_noise: float = 0.2
+    """TD3: std of the target policy smoothing noise."""
+    target_noise_clip: float = 0.5
+    """TD3: bound of the target policy smoothing noise."""
+    policy_delay: int = 2
+    """TD3: an actor update every N critic updates."""
+    sac_alpha: float = 0.2
+    """SAC: the entropy coefficient, fixed (not learned)."""
+    residual_penalty: float = 0.0
+    """TD3: weight of mean(a^2) against Q / mean|Q| in the actor loss (0: SB3's TD3 unchanged)."""
 
     def __post_init__(self):
-        conform_instance(self, "rl.")  # types first: "fast" or NaN never reaches a comparison or SB3
-        for name in ("batch_size", "buffer_size", "train_freq", "gradient_steps", "policy_delay", "n_steps", "n_epochs",
-                     "torch_threads", "n_delta", "candidate_episodes"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"rl.{name} must be an integer >= 1, got {value!r}")
-        for name in ("learning_starts", "actor_burnin_steps"):
-            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
-                raise ValueError(f"rl.{name} must be an integer >= 0, got {getattr(self, name)!r}")
-        for name, low, high in (("gamma", 0.0, 1.0), ("tau", 0.0, 1.0), ("gae_lambda", 0.0, 1.0)):
-            if not low < getattr(self, name) <= high:
-                raise ValueError(f"rl.{name} must be in ({low:g}, {high:g}], got {getattr(self, name)!r}")
-        for name in ("exploration_noise", "target_noise", "target_noise_clip", "sac_alpha", "residual_penalty",
-                     "clip_range", "ent_coef"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"rl.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.n_top is None:
-            self.n_top = max(1, self.n_delta // 2)
-        if isinstance(self.n_top, bool) or not isinstance(self.n_top, int) or not 1 <= self.n_top <= self.n_delta:
-            raise ValueError(f"rl.n_top must be an integer in [1, n_delta = {self.n_delta}], got {self.n_top!r}")
+        conform_instance(self, "rl.off_policy.")  # types first: "fast" or NaN never reaches a comparison or SB3
+        _at_least(self, "rl.off_policy.", 1, "buffer_size", "train_freq", "gradient_steps", "policy_delay")
+        _at_least(self, "rl.off_policy.", 0, "learning_starts")
+        _non_negative(self, "rl.off_policy.", "exploration_noise", "target_noise", "target_noise_clip", "sac_alpha",
+                      "residual_penalty")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"rl.off_policy.tau must be in (0, 1], got {self.tau!r}")
+        if self.warmup not in ("uniform", "policy"):
+            raise ValueError(f"rl.off_policy.warmup must be 'uniform' or 'policy', got {self.warmup!r}")
+        if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
+            raise ValueError(f"rl.off_policy.updates_per_env_step must be > 0, got {self.updates_per_env_step!r}")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO's own hyperparameters (SB3's names and defaults); its minibatch is RLConfig.batch_size."""
+
+    n_steps: int = 1024
+    """Env steps per env between updates (a rollout is n_steps x n_envs)."""
+    n_epochs: int = 10
+    """Passes over each rollout."""
+    gae_lambda: float = 0.95
+    """GAE's lambda."""
+    clip_range: float = 0.2
+    """Clipping of the probability ratio."""
+    ent_coef: float = 0.0
+    """Weight of the entropy bonus."""
+    log_std_init: float = -1.5
+    """Initial log-std of the Gaussian policy: a small exploring residual (std 0.22)."""
+
+    def __post_init__(self):
+        conform_instance(self, "rl.ppo.")
+        _at_least(self, "rl.ppo.", 1, "n_steps", "n_epochs")
+        _non_negative(self, "rl.ppo.", "clip_range", "ent_coef")
+        if not 0.0 < self.gae_lambda <= 1.0:
+            raise ValueError(f"rl.ppo.gae_lambda must be in (0, 1], got {self.gae_lambda!r}")
+
+
+@dataclass(frozen=True)
+class ARSConfig:
+    """sb3-contrib's ARS: a linear policy (Mania et al. 2018; net_arch unused), each of its 2 x n_delta
+    perturbed copies played for candidate_episodes episodes with its mean action, no action noise."""
+
+    n_delta: int = 8
+    """Random directions per iteration."""
+    n_top: int | None = None
+    """Directions kept for the step; None: the better half, n_delta // 2 (Mania et al.'s b < N)."""
+    delta_std: float = 0.03
+    """Std of a weight perturbation."""
+    candidate_episodes: int = 1
+    """Episodes per candidate (the training envs play different candidates side by side)."""
+
+    def __post_init__(self):
+        conform_instance(self, "rl.ars.")
+        _at_least(self, "rl.ars.", 1, "n_delta", "candidate_episodes")
+        if self.n_top is None:  # its own default, from its own n_delta: config.json holds the number
+            object.__setattr__(self, "n_top", max(1, self.n_delta // 2))
+        if not 1 <= self.n_top <= self.n_delta:
+            raise ValueError(f"rl.ars.n_top must be an integer in [1, n_delta = {self.n_delta}], got {self.n_top!r}")
         if not self.delta_std > 0:
-            raise ValueError(f"rl.delta_std must be > 0, got {self.delta_std!r}")
+            raise ValueError(f"rl.ars.delta_std must be > 0, got {self.delta_std!r}")
+
+
+# the per-algorithm sections of RLConfig, by the name of its field
+RL_SECTIONS = {"off_policy": OffPolicyConfig, "ppo": PPOConfig, "ars": ARSConfig}
+
+
+@dataclass(frozen=True)
+class RLConfig:
+    """The agent's hyperparameters: those every agent shares, then one section per algorithm."""
+
+    learning_rate: float | None = None
+    """None: the agent's own, 1e-3 for TD3, 3e-4 for SAC and PPO, 0.02 for ARS (config.json holds it)."""
+    batch_size: int = 256
+    """Off-policy: the batch of an update; PPO: its minibatch."""
+    gamma: float = 0.99
+    """Discount factor (TD3, SAC, PPO)."""
+    net_arch: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the actor and critics, ReLU (TD3, SAC, PPO)."""
+    actor_burnin_steps: int = 0
+    """RL steps during which only the critics learn (the actor stays as initialised)."""
+    zero_init_residual: bool = True
+    """The actor's output layer starts at zero: the first policy adds nothing to pi_theta'."""
+    torch_threads: int = 1
+    """Intra-op threads; (256, 256) nets gain nothing from more, and lose a lot when cores are shared."""
+    extra: dict = field(default_factory=dict)
+    """Passed to the agent's constructor as-is."""
+    off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
+    """TD3 and SAC."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO."""
+    ars: ARSConfig = field(default_factory=ARSConfig)
+    """ARS."""
+
+    def __post_init__(self):
+        conform_instance(self, "rl.", skip=tuple(RL_SECTIONS))
+        for name, cls in RL_SECTIONS.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"rl.{name} must be a table (JSON object) of {cls.__name__} fields, "
+                                 f"got {getattr(self, name)!r}")
+        _at_least(self, "rl.", 1, "batch_size", "torch_threads")
+        _at_least(self, "rl.", 0, "actor_burnin_steps")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"rl.gamma must be in (0, 1], got {self.gamma!r}")
         if self.learning_rate is not None and not self.learning_rate > 0:
             raise ValueError(f"rl.learning_rate must be > 0, got {self.learning_rate!r}")
-        if self.warmup not in ("uniform", "policy"):
-            raise ValueError(f"rl.warmup must be 'uniform' or 'policy', got {self.warmup!r}")
-        if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
-            raise ValueError(f"rl.updates_per_env_step must be > 0, got {self.updates_per_env_step!r}")
-        if not self.net_arch or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.net_arch):
+        if not self.net_arch or any(n < 1 for n in self.net_arch):
             raise ValueError(f"rl.net_arch must be positive layer widths, got {self.net_arch!r}")
+
+    @classmethod
+    def from_dict(cls, values, where: str = "rl.") -> RLConfig:
+        """From the ``rl`` table of a config file: the shared fields and a table per section
+        (``{"ppo": {"n_steps": 64}}``), or a section's field at the top as older files wrote them
+        (``{"n_steps": 64}``: each name belongs to one section). ValueError naming the key."""
+        nested = nest_rl(values, where)
+        sections = {name: RL_SECTIONS[name](**nested.pop(name)) for name in RL_SECTIONS if name in nested}
+        return cls(**nested, **sections)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# a section's field given at the top of an rl table (the flat form of older files): its section
+_SECTION_OF = {f.name: name for name, cls in RL_SECTIONS.items() for f in fields(cls)}
+assert not set(_SECTION_OF) & {f.name for f in fields(RLConfig)}, "a section's field shadows a shared one"
+RL_KEYS = frozenset({f.name for f in fields(RLConfig)} | set(_SECTION_OF))  # the keys an rl table may hold
+
+
+def nest_rl(values, where: str = "rl.") -> dict:
+    """An ``rl`` table in the nested form, each value held to its field's type; a flat key (an
+    older file's) moves into its section, where a nested one of the same table wins."""
+    shared = check_fields(RLConfig, {k: v for k, v in _table(values, where).items() if k not in _SECTION_OF},
+                          where, skip=tuple(RL_SECTIONS))
+    out = {k: v for k, v in shared.items() if k not in RL_SECTIONS}
+    for name, cls in RL_SECTIONS.items():
+        flat = {k: v for k, v in values.items() if _SECTION_OF.get(k) == name}
+        given = {**flat, **_table(shared.get(name, {}), f"{where}{name}.")}
+        if given:
+            out[name] = check_fields(cls, given, f"{where}{name}.")
+    return out
+
+
+def _table(values, where: str) -> dict:
+    if not isinstance(values, dict):
+        raise ValueError(f"{where.rstrip('.')} must be a table (JSON object) of fields, got {values!r}")
+    return values
+
+
+def _at_least(config, prefix: str, low: int, *names: str) -> None:
+    for name in names:
+        if getattr(config, name) < low:
+            raise ValueError(f"{prefix}{name} must be an integer >= {low}, got {getattr(config, name)!r}")
+
+
+def _non_negative(config, prefix: str, *names: str) -> None:
+    for name in names:
+        if not getattr(config, name) >= 0:
+            raise ValueError(f"{prefix}{name} must be >= 0, got {getattr(config, name)!r}")
 
 
 def resolve_agent_class(name: str):
@@ -147,10 +263,10 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
     from arrl.learning.residual_td3 import ResidualTD3
 
     cls = resolve_agent_class(name)
-    if config.residual_penalty and not issubclass(cls, ResidualTD3):
-        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or residual_penalty 0")
-    if config.warmup == "policy" and not issubclass(cls, ResidualTD3):
-        raise ValueError(f"{cls.__name__} has no warm-up on its policy; use agent 'td3' or rl.warmup 'uniform'")
+    if config.off_policy.residual_penalty and not issubclass(cls, ResidualTD3):
+        raise ValueError(f"{cls.__name__} has no residual penalty; use agent 'td3' or rl.off_policy.residual_penalty 0")
+    if config.off_policy.warmup == "policy" and not issubclass(cls, ResidualTD3):
+        raise ValueError(f"{cls.__name__} has no warm-up on its policy; use agent 'td3' or rl.off_policy.warmup 'uniform'")
     torch.set_num_threads(config.torch_threads)
     if is_random_search(cls):
         model = _make_random_search(cls, env, config, seed, verbose)
@@ -164,11 +280,12 @@ def make_agent(name: str, env, config: RLConfig, seed: int, total_steps: int, ve
 
 
 def _make_on_policy(cls, name, env, config: RLConfig, seed: int, verbose: int):
+    ppo = config.ppo
     kwargs = dict(
         learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE.get(name, 3e-4),
-        n_steps=config.n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs, gamma=config.gamma,
-        gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef,
-        policy_kwargs={"net_arch": list(config.net_arch), "log_std_init": config.log_std_init},
+        n_steps=ppo.n_steps, batch_size=config.batch_size, n_epochs=ppo.n_epochs, gamma=config.gamma,
+        gae_lambda=ppo.gae_lambda, clip_range=ppo.clip_range, ent_coef=ppo.ent_coef,
+        policy_kwargs={"net_arch": list(config.net_arch), "log_std_init": ppo.log_std_init},
         seed=seed, verbose=verbose, device="cpu",
     )
     kwargs.update(config.extra)
@@ -176,10 +293,11 @@ def _make_on_policy(cls, name, env, config: RLConfig, seed: int, verbose: int):
 
 
 def _make_random_search(cls, env, config: RLConfig, seed: int, verbose: int):
+    ars = config.ars
     kwargs = dict(
-        n_delta=config.n_delta, n_top=config.n_top, learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE["ars"],
-        delta_std=config.delta_std, zero_policy=config.zero_init_residual,
-        n_eval_episodes=config.candidate_episodes,
+        n_delta=ars.n_delta, n_top=ars.n_top, learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE["ars"],
+        delta_std=ars.delta_std, zero_policy=config.zero_init_residual,
+        n_eval_episodes=ars.candidate_episodes,
         seed=seed, verbose=verbose, device="cpu",
     )
     kwargs.update(config.extra)
@@ -189,45 +307,46 @@ def _make_random_search(cls, env, config: RLConfig, seed: int, verbose: int):
 def _make_off_policy(cls, name, env, config: RLConfig, seed: int, total_steps: int, verbose: int):
     from stable_baselines3 import SAC, TD3
 
-    gradient_steps = config.gradient_steps
-    if config.updates_per_env_step is not None:
-        gradient_steps = max(1, round(config.updates_per_env_step * env.num_envs * config.train_freq))
+    off = config.off_policy
+    gradient_steps = off.gradient_steps
+    if off.updates_per_env_step is not None:
+        gradient_steps = max(1, round(off.updates_per_env_step * env.num_envs * off.train_freq))
     kwargs = dict(
         learning_rate=config.learning_rate or DEFAULT_LEARNING_RATE.get(name, 3e-4),
         batch_size=config.batch_size,
-        buffer_size=int(min(config.buffer_size, max(total_steps, config.batch_size))),
+        buffer_size=int(min(off.buffer_size, max(total_steps, config.batch_size))),
         gamma=config.gamma,
-        learning_starts=config.learning_starts,
-        tau=config.tau,
-        train_freq=config.train_freq,
+        learning_starts=off.learning_starts,
+        tau=off.tau,
+        train_freq=off.train_freq,
         gradient_steps=gradient_steps,
         policy_kwargs={"net_arch": list(config.net_arch)},
         seed=seed,
         verbose=verbose,
         device="cpu",
     )
-    if config.residual_penalty:
-        kwargs["residual_penalty"] = config.residual_penalty
-    if config.warmup == "policy":
+    if off.residual_penalty:
+        kwargs["residual_penalty"] = off.residual_penalty
+    if off.warmup == "policy":
         kwargs["warmup_from_policy"] = True
-    if config.overlap_updates:
+    if off.overlap_updates:
         from arrl.learning.overlap import OverlappedUpdates
 
         if not issubclass(cls, OverlappedUpdates):
-            raise ValueError(f"{cls.__name__} cannot overlap its updates; use agent 'td3' or 'sac', or rl.overlap_updates false")
+            raise ValueError(f"{cls.__name__} cannot overlap its updates; use agent 'td3' or 'sac', or rl.off_policy.overlap_updates false")
         kwargs["overlap_updates"] = True
     if issubclass(cls, TD3):
         from stable_baselines3.common.noise import NormalActionNoise
 
         n = env.action_space.shape[0]
         kwargs.update(
-            action_noise=NormalActionNoise(np.zeros(n), config.exploration_noise * np.ones(n)),
-            target_policy_noise=config.target_noise,
-            target_noise_clip=config.target_noise_clip,
-            policy_delay=config.policy_delay,
+            action_noise=NormalActionNoise(np.zeros(n), off.exploration_noise * np.ones(n)),
+            target_policy_noise=off.target_noise,
+            target_noise_clip=off.target_noise_clip,
+            policy_delay=off.policy_delay,
         )
     elif issubclass(cls, SAC):
-        kwargs.update(ent_coef=config.sac_alpha)  # a float: fixed, not learned
+        kwargs.update(ent_coef=off.sac_alpha)  # a float: fixed, not learned
     kwargs.update(config.extra)
     return cls("MlpPolicy", env, **kwargs)
 

@@ -1,4 +1,10 @@
-"""The training configuration of ``arrl train`` and its presets."""
+"""The training configuration of ``arrl train``: one dataclass with a docstring per field, each
+family's defaults (:func:`default_config`) and the presets on top (:func:`resolve_config`).
+
+A run is ARRL (agent + optimiser), pure RL (optimiser "none") or pure black-box (agent "none").
+:class:`TrainConfig`'s defaults are ARRL's, the paper's settings; :data:`FAMILY_DEFAULTS` says what
+the other two families set otherwise. ``config.json`` holds every value a run used.
+"""
 
 from __future__ import annotations
 
@@ -10,70 +16,28 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from arrl import limits
+from arrl.controllers.base_controller import GAITS, as_theta
 from arrl.envs.bipedal import BipedalWalkConfig
-from arrl.robots import DEFAULT_ROBOT
-from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig, check_agent_class
+from arrl.learning.agents import AGENTS, DEFAULT_LEARNING_RATE, RLConfig, check_agent_class, nest_rl
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
+from arrl.learning.rundir import read_json
+from arrl.robots import DEFAULT_ROBOT
 from arrl.typed import check_fields, conform, conform_instance, field_types
 
 FITNESS_EPISODES = ("training", "policy_mean")  # TrainConfig.fitness_episodes
 DEFAULT_PRESET = "quick"  # what ``arrl train`` runs without arguments
 
 # BipedalWalkConfig fields a run sets through TrainConfig fields of their own (base_controller: off
-# for pure RL), so its env options must not set them
+# for pure RL), so its env_kwargs must not set them
 _OWN_ENV_FIELDS = ("robot", "gait", "base_controller", "residual_scale", "residual_form", "profile")
 # ... and those that are no option of a run's envs: theta' is the optimiser's (from a random start),
 # the robot and its model are the nominal ones under the run's reality-gap profile
 _NOT_ENV_OPTIONS = ("theta", "controller", "params", "model_options")
-
-
-class _EnvOptions:
-    """The behaviour of :class:`TrainEnvConfig`; its fields are generated from BipedalWalkConfig below."""
-
-    def __post_init__(self):
-        types = field_types(BipedalWalkConfig)  # the env's own field types
-        for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, conform(getattr(self, f.name), types[f.name], f.name))
-        try:  # the env's own checks, now rather than when the first env is built
-            BipedalWalkConfig(**self.to_dict())
-        except (TypeError, ValueError) as error:
-            raise ValueError(str(error)) from None
-
-    @classmethod
-    def from_dict(cls, options: dict) -> TrainEnvConfig:
-        """From ``env_kwargs`` of a config file; ValueError naming a key that is not an option of a run's env."""
-        clash = sorted(set(options) & set(_OWN_ENV_FIELDS))
-        if clash:
-            raise ValueError(f"env_kwargs must not set {', '.join(clash)}: they are TrainConfig fields of their own")
-        other = sorted(set(options) & set(_NOT_ENV_OPTIONS))
-        if other:
-            raise ValueError(f"env_kwargs must not set {', '.join(other)}: a run's theta' comes from its optimiser, "
-                             "its robot from its profile")
-        unknown = sorted(set(options) - {f.name for f in dataclasses.fields(cls)})
-        if unknown:
-            raise ValueError(f"env_kwargs: unknown BipedalWalkConfig fields {', '.join(unknown)}")
-        try:
-            return cls(**options)
-        except ValueError as error:
-            raise ValueError(f"env_kwargs: {error}") from None
-
-    def to_dict(self) -> dict:
-        """Keyword arguments of BipedalWalkEnv (and ``env_kwargs`` of config.json)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-
-
-# The options of a run's envs: every BipedalWalkConfig field but those above, with its type, default
-# and documentation there (one source of truth); config.json holds them all under "env_kwargs".
-TrainEnvConfig = dataclasses.make_dataclass(
-    "TrainEnvConfig",
-    [(f.name, f.type, dataclasses.field(default=f.default)) for f in dataclasses.fields(BipedalWalkConfig)
-     if f.name not in _OWN_ENV_FIELDS + _NOT_ENV_OPTIONS],
-    bases=(_EnvOptions,), frozen=True)
-TrainEnvConfig.__module__ = __name__  # picklable, for the subprocess envs
-TrainEnvConfig.__doc__ = ("The bipedal env options of a training run: the fields of BipedalWalkConfig but gait, "
-                          "robot, base_controller, residual_scale, residual_form, profile (TrainConfig's own), theta, "
-                          "controller, params and model_options, with BipedalWalkConfig's defaults.")
+# the options a run's env_kwargs may set: every other BipedalWalkConfig field, with its type,
+# default and documentation there (one source of truth)
+ENV_OPTIONS = tuple(f.name for f in dataclasses.fields(BipedalWalkConfig)
+                    if f.name not in _OWN_ENV_FIELDS + _NOT_ENV_OPTIONS)
 
 
 def family_of(agent: str, optimiser: str) -> str:
@@ -84,214 +48,134 @@ def family_of(agent: str, optimiser: str) -> str:
 
 
 FAMILY_NAMES = {"arrl": "ARRL", "rl": "pure RL (optimiser none)", "bb": "pure black-box (agent none)"}
-# TrainConfig fields whose value a family fixes, because it lacks the part they tune (and why). Left
-# unset (None) they take that value, or ARRL's default; set to another value, the config is refused.
-ARRL_DEFAULTS = {"episodes_per_update": 10, "optimiser_warmup_episodes": 1000, "bb_warmstart_episodes": 0,
-                 "residual_scale": 0.2}
-FAMILY_FIXED = {
+# What a family sets otherwise than ARRL (TrainConfig's defaults): pure RL's agent drives the joints
+# alone; pure black-box scores each theta' on one episode (the paper's H = 1; `arrl gait-search` on
+# 2) and is told from the first episode. A preset's or a sweep's value of these is left out of that
+# family's runs (:func:`applicable`); :func:`validate` refuses the ones the family cannot run with.
+FAMILY_DEFAULTS = {
     "arrl": {},
-    "rl": {"bb_warmstart_episodes": (0, "a black-box warm start only runs before ARRL"),
-           "residual_scale": (1.0, "the agent drives the joints alone")},
-    "bb": {"bb_warmstart_episodes": (0, "a black-box warm start only runs before ARRL"),
-           "optimiser_warmup_episodes": (0, "the optimiser is told from the first episode")},
+    "rl": {"residual_scale": 1.0},
+    "bb": {"episodes_per_update": 1, "optimiser_warmup_episodes": 0},
 }
-# ... the env options that only ARRL has a use for (a value outside it is refused; a preset's is dropped) ...
-ARRL_ONLY_ENV_OPTIONS = {
-    "progressive_starts": (0.0, "it ramps in a gait and then a residual, which only ARRL's RL phase has"),
-}
-# ... and those whose default a family changes, left free to set: pure black-box scores each theta'
-# on one episode (the paper's H = 1; `arrl gait-search` on 2)
-FAMILY_DEFAULTS = {"bb": {"episodes_per_update": 1}}
 
 
-def applicable(values: dict, agent: str, optimiser: str) -> dict:
-    """The values of a preset or of a sweep's shared overrides that apply to a run of ``agent`` and
-    ``optimiser``: without the fields its family fixes or defaults otherwise, the warm start's outside
-    ARRL and the CMA-ES restarts with another optimiser."""
-    family = family_of(agent, optimiser)
-    own = set(FAMILY_FIXED[family]) | set(FAMILY_DEFAULTS.get(family, {}))
-    kept = {name: value for name, value in values.items()
-            if name not in own and not (family != "arrl" and name.startswith("bb_warmstart_"))
-            and not (optimiser != "cmaes" and name == "optimiser_restarts")}
-    if family != "arrl" and "env_kwargs" in kept:
-        kept["env_kwargs"] = {k: v for k, v in kept["env_kwargs"].items() if k not in ARRL_ONLY_ENV_OPTIONS}
-    return kept
-
-
-# Bounds of TrainConfig's numbers (arrl.limits: the same as the command line's options)
-TRAIN_LIMITS = {"steps": limits.TRAIN_STEPS, "seed": limits.SEED, "n_envs": limits.TRAIN_ENVS,
-                "eval_every": limits.TRAIN_STEPS, "checkpoint_every": limits.TRAIN_STEPS,
-                "eval_episodes": limits.EPISODES, "residual_scale": limits.RESIDUAL_SCALE,
-                "optimiser_budget": limits.SEARCH_BUDGET, "optimiser_sigma": limits.SEARCH_SIGMA,
-                "fall_penalty": limits.FALL_PENALTY, "video_seconds": limits.VIDEO_SECONDS}
+def _limit(default, limit: limits.Limit, **kwargs):
+    """A field whose number must lie in ``limit`` (arrl.limits: the command line's option the same)."""
+    return field(default=default, metadata={"limit": limit}, **kwargs)
 
 
 @dataclass
 class TrainConfig:
-    """One training run. Family: ARRL (agent + optimiser), pure RL (optimiser "none"),
-    pure black-box (agent "none"). Defaults are the paper's settings (``--preset paper``)."""
+    """One training run; the defaults are ARRL's at the paper's settings (``--preset paper``).
+    Build one with :func:`default_config` (its family's defaults) or :func:`resolve_config` (a preset)."""
 
-    robot: str = DEFAULT_ROBOT  # the robot (arrl/robots/<name>/, or a robot folder's path); a run stays on it
-    agent: str = "td3"  # "td3", "sac", "ppo", "none", or "module:Class" of any SB3-API agent
-    optimiser: str = "cmaes"  # "cmaes", "tbpsa", "bo" or "none"
-    gait: str = "rose"  # hind-leg gait of the base controller: line, sine, rose, triangle
-    steps: int = 3_000_000  # t_max: env steps of the main phase (RL, or the black-box search)
-    seed: int = 0
-    # ARRL: executed action = residual_scale * RL action + base controller. Fields set to None take the
-    # family's value (FAMILY_FIXED, else ARRL_DEFAULTS): config.json holds the resolved one
-    residual_scale: float | None = None
-    residual_form: str = "additive"  # "additive" (paper eq., section III-C) or "integrated" (the original's hind offsets)
-    profile: str = "nominal"  # reality-gap profile of the training envs (nominal, randomised:R, ...)
-    eval_profile: str = "nominal"  # profile of the evaluations that pick the best policy
-    n_envs: int = 1  # training envs of the RL phase, one per subprocess when > 1 (unless env_workers says otherwise)
-    # subprocesses the training envs are spread over: 0, all in the trainer's process; k, k workers each
-    # stepping its share of the envs in turn (many envs on few cores: one message per worker and step);
-    # None: one per env, a single env in the trainer's process (resolved so in config.json)
+    robot: str = DEFAULT_ROBOT
+    """The robot (a folder under arrl/robots/, or a robot folder's path); a run stays on it."""
+    agent: str = "td3"
+    """"td3", "sac", "ppo", "ars", "none" (pure black-box), or "module:Class" of any SB3-API agent."""
+    optimiser: str = "cmaes"
+    """"cmaes", "tbpsa", "bo" or "none" (pure RL)."""
+    gait: str = "rose"
+    """Hind-leg gait of the base controller: line, sine, rose, triangle."""
+    steps: int = _limit(3_000_000, limits.TRAIN_STEPS)
+    """t_max: env steps of the main phase (RL, or the black-box search); a resume may only grow it."""
+    seed: int = _limit(0, limits.SEED)
+    """Seed of everything."""
+    residual_scale: float = _limit(0.2, limits.RESIDUAL_SCALE)
+    """ARRL: executed action = residual_scale * RL action + base controller (pure RL: 1)."""
+    residual_form: str = "additive"
+    """"additive" (the paper's a' = pi + pi_theta', section III-C) or "integrated" (the original code's hind offsets)."""
+    profile: str = "nominal"
+    """Reality-gap profile of the training envs (nominal, randomised:R, ...)."""
+    eval_profile: str = "nominal"
+    """Profile of the evaluations that pick the best policy."""
+    n_envs: int = _limit(1, limits.TRAIN_ENVS)
+    """Training envs of the RL phase, one subprocess each when more than 1 (unless env_workers says otherwise)."""
     env_workers: int | None = None
-    episodes_per_update: int | None = None  # H: training episodes per optimiser step (None: the family's; pure
-    # black-box: the episodes each theta' is scored on)
-    # episodes with the initial theta' before the optimiser's first ask (None: the family's); after a
-    # black-box warm start: episodes of the RL phase with the best theta' before it tells again
-    optimiser_warmup_episodes: int | None = None
-    # optimiser steps; None: steps / episode_steps / H (+ the warm start), resolved at once
-    optimiser_budget: int | None = None
-    optimiser_sigma: float = 0.2  # initial step size of the optimiser in the unit cube of theta'
-    optimiser_restarts: int = 1  # cmaes: CMA-ES runs side by side, the best continues after a third of the budget
-    # pure black-box episodes (zero RL action) before RL starts (None: the family's)
-    bb_warmstart_episodes: int | None = None
-    # profile of the warm start and its finalists (None: the training profile, resolved at once). On a
-    # randomised robot the black-box search settles on standing still (it never falls), so the quick preset searches
-    # the walking gait on the nominal robot and leaves robustness to the residual
+    """Subprocesses the training envs are spread over, each stepping its share in turn (many envs on few
+    cores: one message per worker and step); 0: all in the trainer's process; None: one per env, a
+    single env in the trainer's process."""
+    episodes_per_update: int = 10
+    """H: training episodes per optimiser step (pure black-box: the episodes each theta' is scored on, 1)."""
+    optimiser_warmup_episodes: int = 1000
+    """Episodes with the initial theta' before the optimiser's first ask (pure black-box: 0); after a
+    black-box warm start, episodes of the RL phase with the best theta' before it tells again."""
+    optimiser_budget: int | None = _limit(None, limits.SEARCH_BUDGET)
+    """Optimiser steps; None: steps / episode steps / H (+ the warm start's)."""
+    optimiser_sigma: float = _limit(0.2, limits.SEARCH_SIGMA)
+    """Initial step size of the optimiser in the unit cube of theta'."""
+    optimiser_restarts: int = 1
+    """cmaes: CMA-ES runs side by side, the best continues after a third of the budget."""
+    bb_warmstart_episodes: int = 0
+    """ARRL: pure black-box episodes (zero RL action) before RL starts."""
     bb_warmstart_profile: str | None = None
-    bb_warmstart_episodes_per_update: int = 1  # H of the warm start: episodes (resets) scored per theta'
-    bb_warmstart_finalists: int = 0  # the warm start's best N theta' run once from every reset settle; RL
-    # starts from the best of them that never fell (0: from the optimiser's recommendation)
-    # the black-box search of theta' (the pure black-box family; the resets also in the warm start) and the
-    # fitness of every optimiser step; `arrl gait-search` is this search with its own defaults
-    theta0: str | tuple[float, ...] = "random"  # the optimiser's first theta': "random" in its ranges from the
-    # seed (the paper), "middle" of the ranges, or values in THETA_NAMES order
-    fitness: str = "return"  # an optimiser step minimises -mean "return" or -mean "distance" (m) of its episodes
-    fall_penalty: float = 0.0  # ... plus this times the fraction of its episodes that fell (ended early)
-    # the episodes that score an optimiser step of the RL phase: "training", the training episodes that
-    # ran with its theta' (Algorithm 1; the policy explores in them), or "policy_mean", H episodes of its
-    # own run between rollouts with the policy's mean action on the training profile (no training data,
-    # not counted as env steps): the fitness then measures theta' under the policy, not the exploration
+    """Profile of the warm start and its finalists; None: the training profile. On a randomised robot
+    the black-box search settles on standing still (it never falls), so the quick preset searches the
+    walking gait on the nominal robot and leaves robustness to the residual."""
+    bb_warmstart_episodes_per_update: int = 1
+    """H of the warm start: episodes (resets) scored per theta'."""
+    bb_warmstart_finalists: int = 0
+    """The warm start's best N theta' run once from every reset settle; RL starts from the best of them
+    that never fell (0: from the optimiser's recommendation)."""
+    theta0: str | tuple[float, ...] = "random"
+    """The optimiser's first theta': "random" in its ranges from the seed (the paper), "middle" of the
+    ranges, or values in THETA_NAMES order."""
+    fitness: str = "return"
+    """An optimiser step minimises -mean "return" or -mean "distance" (m) of its episodes."""
+    fall_penalty: float = _limit(0.0, limits.FALL_PENALTY)
+    """... plus this times the fraction of its episodes that fell (ended early)."""
     fitness_episodes: str = "training"
-    bb_resets: str = "random"  # resets of zero-action episodes: "random" (drawn from the env's stream), or
-    # "spread": a theta's H episodes start from settles spread evenly over the reset range (at most one per
-    # settle), reset seed `seed`, the same for every theta' (candidates compared on equal terms)
-    bb_finalists: int = 0  # pure black-box: at the end the best N theta' run once from every reset settle and
-    # the best that never fell is the result, its return breaking ties (0: the optimiser's recommendation)
-    eval_every: int = 10_000  # env steps between evaluations
-    eval_episodes: int = 5  # deterministic episodes per evaluation
-    checkpoint_every: int = 10_000  # env steps between checkpoints, in every phase (the RL phase's at rollout starts)
-    checkpoint_minutes: float | None = 10.0  # also checkpoint after this many minutes of wall time (None: steps only)
-    video_seconds: float = 20.0  # length of the best policy's video at the end (0: no video)
+    """The episodes that score an optimiser step of the RL phase: "training", the training episodes that
+    ran with its theta' (Algorithm 1; the policy explores in them), or "policy_mean", H episodes of its
+    own run between rollouts with the policy's mean action on the training profile (no training data,
+    not counted as env steps): the fitness then measures theta' under the policy, not the exploration."""
+    bb_resets: str = "random"
+    """Resets of zero-action episodes: "random" (drawn from the env's stream), or "spread": a theta's H
+    episodes start from settles spread evenly over the reset range (at most one per settle), reset seed
+    `seed`, the same for every theta' (candidates compared on equal terms)."""
+    bb_finalists: int = 0
+    """Pure black-box: at the end the best N theta' run once from every reset settle and the best that
+    never fell is the result, its return breaking ties (0: the optimiser's recommendation)."""
+    eval_every: int = _limit(10_000, limits.TRAIN_STEPS)
+    """Env steps between evaluations."""
+    eval_episodes: int = _limit(5, limits.EPISODES)
+    """Deterministic episodes per evaluation."""
+    checkpoint_every: int = _limit(10_000, limits.TRAIN_STEPS)
+    """Env steps between checkpoints, in every phase (the RL phase's at rollout starts)."""
+    checkpoint_minutes: float | None = 10.0
+    """Also checkpoint after this many minutes of wall time (None: steps only)."""
+    video_seconds: float = _limit(20.0, limits.VIDEO_SECONDS)
+    """Length of the best policy's video at the end (0: no video)."""
     rl: RLConfig = field(default_factory=RLConfig)
-    env_kwargs: TrainEnvConfig = field(default_factory=TrainEnvConfig)  # the env's other options (JSON: a dict)
-    history: list = field(default_factory=list)  # what resumes changed: [{"time": ..., "steps": [old, new]}]
+    """The agent's hyperparameters (JSON: a table, a table per algorithm in it)."""
+    env_kwargs: dict = field(default_factory=dict)
+    """Further keyword arguments of the run's BipedalWalkEnv, as gym.make passes them: BipedalWalkConfig's
+    fields but those set above, theta, controller, params and model_options. config.json holds them all."""
+    history: list = field(default_factory=list)
+    """What resumes changed: [{"time": ..., "steps": [old, new]}]."""
 
     def __post_init__(self):
-        # types first, every field (nested rl and env_kwargs by their own classes): a string, a bool or a
-        # NaN is refused here, naming its key, before anything compares it or an env is built
+        # a file's form (tables) to the typed one, every field held to its type naming its key; then
+        # every range and combination; then the values that follow from others: config.json says
+        # everything a run used, no "null" for a value chosen later
         conform_instance(self, skip=("rl", "env_kwargs"))
         if isinstance(self.rl, dict):
-            self.rl = RLConfig(**check_fields(RLConfig, self.rl, "rl."))
+            self.rl = RLConfig.from_dict(self.rl)
         elif not isinstance(self.rl, RLConfig):
             raise ValueError(f"rl must be a table (JSON object) of RLConfig fields, got {self.rl!r}")
-        if not isinstance(self.env_kwargs, (dict, TrainEnvConfig)):
-            raise ValueError(f"env_kwargs must be a table (JSON object) of env options, got {self.env_kwargs!r}")
-        for name, limit in TRAIN_LIMITS.items():
-            if getattr(self, name) is not None:
-                limit.check(name, getattr(self, name))
-        if self.agent == "none" and self.optimiser == "none":
-            raise ValueError("agent 'none' with optimiser 'none' trains nothing; pick an agent, an optimiser or both")
-        if self.agent != "none" and self.agent not in AGENTS and ":" not in self.agent:
-            raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}, none, or 'module:Class'")
-        if ":" in self.agent:  # imported and checked now, not after a warm start of minutes
-            check_agent_class(self.agent)
-        if self.optimiser != "none" and self.optimiser not in OPTIMISERS:
-            raise ValueError(f"unknown optimiser {self.optimiser!r}; choose from {', '.join(OPTIMISERS)}, none")
-        from arrl.controllers.base_controller import GAITS
-
-        if self.gait not in GAITS:
-            raise ValueError(f"unknown gait {self.gait!r}; choose from {', '.join(GAITS)}")
-        if self.optimiser_restarts < 1 or (self.optimiser_restarts > 1 and self.optimiser != "cmaes"):
-            raise ValueError(f"optimiser_restarts must be >= 1, and > 1 only for cmaes; got {self.optimiser_restarts} "
-                             f"for {self.optimiser}")
-        if isinstance(self.env_kwargs, dict):
-            self.env_kwargs = TrainEnvConfig.from_dict(self.env_kwargs)
-        BipedalWalkConfig(residual_form=self.residual_form)  # an unknown name fails here
-        for name, (fixed, why) in ARRL_ONLY_ENV_OPTIONS.items():
-            value = getattr(self.env_kwargs, name)
-            if self.family != "arrl" and value != fixed:
-                raise ValueError(f"env_kwargs.{name} {value} contradicts {FAMILY_NAMES[self.family]}: {why}; "
-                                 f"leave it unset or set it to {fixed:g}")
-        self._resolve_family_fields()
+        self.env_kwargs = env_options(self.env_kwargs)
+        validate(self)
         if self.bb_warmstart_profile is None:
             self.bb_warmstart_profile = self.profile
-        for name in ("profile", "eval_profile", "bb_warmstart_profile"):
-            if getattr(self, name) is not None:
-                try:
-                    BipedalWalkConfig(robot=self.robot, profile=getattr(self, name))
-                except ValueError as error:
-                    raise ValueError(f"{name}: {error}") from None
-        for name in ("steps", "episodes_per_update", "bb_warmstart_episodes_per_update", "eval_every",
-                     "eval_episodes", "checkpoint_every", "n_envs"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if self.env_workers is None and isinstance(self.n_envs, int):
+        if self.env_workers is None:
             self.env_workers = self.n_envs if self.n_envs > 1 else 0
-        if (isinstance(self.env_workers, bool) or not isinstance(self.env_workers, int)
-                or not 0 <= self.env_workers <= self.n_envs):
-            raise ValueError(f"env_workers must be None or an integer in [0, n_envs = {self.n_envs}], "
-                             f"got {self.env_workers!r}")
-        if self.checkpoint_minutes is not None and not self.checkpoint_minutes > 0:
-            raise ValueError(f"checkpoint_minutes must be > 0 or None, got {self.checkpoint_minutes}")
-        for name in ("optimiser_warmup_episodes", "bb_warmstart_episodes", "bb_warmstart_finalists", "bb_finalists",
-                     "fall_penalty", "video_seconds"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if not self.residual_scale >= 0:
-            raise ValueError(f"residual_scale must be >= 0, got {self.residual_scale}")
-        if not self.optimiser_sigma > 0:
-            raise ValueError(f"optimiser_sigma must be > 0, got {self.optimiser_sigma}")
-        if self.optimiser_budget is not None and self.optimiser_budget < 1:
-            raise ValueError(f"optimiser_budget must be >= 1 or None, got {self.optimiser_budget}")
-        if self.fitness not in FITNESSES:
-            raise ValueError(f"fitness must be one of {', '.join(FITNESSES)}, got {self.fitness!r}")
-        if self.fitness_episodes not in FITNESS_EPISODES:
-            raise ValueError(f"fitness_episodes must be one of {', '.join(FITNESS_EPISODES)}, "
-                             f"got {self.fitness_episodes!r}")
-        if self.fitness_episodes == "policy_mean" and self.family != "arrl":
-            raise ValueError(f"fitness_episodes 'policy_mean' needs an agent and an optimiser (ARRL); "
-                             f"{FAMILY_NAMES[self.family]} has no policy mean to score theta' with")
-        if self.bb_resets not in ("random", "spread"):
-            raise ValueError(f"bb_resets must be 'random' or 'spread', got {self.bb_resets!r}")
         if self.theta0 not in ("random", "middle"):
-            from arrl.controllers.base_controller import as_theta
-
-            try:
-                self.theta0 = tuple(map(float, as_theta(self.theta0, self.gait, self.env_kwargs.gait_ranges)))
-            except (TypeError, ValueError) as error:
-                raise ValueError(f"theta0 must be 'random', 'middle' or theta' values: {error}") from None
-        # config.json says everything a run used: no "null" for a value chosen later
+            self.theta0 = tuple(map(float, as_theta(self.theta0, self.gait, self.env_kwargs["gait_ranges"])))
         if self.agent != "none" and self.rl.learning_rate is None:
-            self.rl.learning_rate = DEFAULT_LEARNING_RATE.get(self.agent, DEFAULT_LEARNING_RATE["sac"])
+            self.rl = dataclasses.replace(
+                self.rl, learning_rate=DEFAULT_LEARNING_RATE.get(self.agent, DEFAULT_LEARNING_RATE["sac"]))
         if self.optimiser != "none" and self.optimiser_budget is None:
             self.optimiser_budget = self.resolved_budget()
-
-    def _resolve_family_fields(self) -> None:
-        """None: the family's value; a value the family contradicts: ValueError naming both."""
-        for name, (fixed, why) in FAMILY_FIXED[self.family].items():
-            value = getattr(self, name)
-            if value is not None and value != fixed:
-                raise ValueError(f"{name} {value} contradicts {FAMILY_NAMES[self.family]}: {why}; "
-                                 f"leave it unset or set it to {fixed}")
-            setattr(self, name, fixed)
-        for name, default in {**ARRL_DEFAULTS, **FAMILY_DEFAULTS.get(self.family, {})}.items():
-            if getattr(self, name) is None:
-                setattr(self, name, default)
 
     @property
     def family(self) -> str:
@@ -300,7 +184,7 @@ class TrainConfig:
     @property
     def episode_steps(self) -> int:
         """Steps of a full (truncated) episode of the run's env."""
-        return self.env_kwargs.max_steps
+        return self.env_kwargs["max_steps"]
 
     def resolved_budget(self) -> int:
         """Optimiser steps: the given budget, or t_max / episode_steps / H as in the original."""
@@ -320,6 +204,134 @@ class TrainConfig:
 
     def identity_sha256(self) -> str:
         return hashlib.sha256(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()
+
+
+def env_options(values) -> dict:
+    """``env_kwargs`` with every option of a run's env: the given ones held to BipedalWalkConfig's
+    types and checked by it, its defaults for the rest; ValueError naming the key."""
+    if not isinstance(values, dict):
+        raise ValueError(f"env_kwargs must be a table (JSON object) of env options, got {values!r}")
+    clash = sorted(set(values) & set(_OWN_ENV_FIELDS))
+    if clash:
+        raise ValueError(f"env_kwargs must not set {', '.join(clash)}: they are TrainConfig fields of their own")
+    other = sorted(set(values) & set(_NOT_ENV_OPTIONS))
+    if other:
+        raise ValueError(f"env_kwargs must not set {', '.join(other)}: a run's theta' comes from its optimiser, "
+                         "its robot from its profile")
+    unknown = sorted(set(values) - set(ENV_OPTIONS))
+    if unknown:
+        raise ValueError(f"env_kwargs: unknown BipedalWalkConfig fields {', '.join(unknown)}")
+    types = field_types(BipedalWalkConfig)
+    try:
+        given = {name: conform(value, types[name], name) for name, value in values.items()}
+        env = BipedalWalkConfig(**given)  # the env's own checks, now rather than when the first env is built
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"env_kwargs: {error}") from None
+    return {name: conform(getattr(env, name), types[name], name) for name in ENV_OPTIONS}
+
+
+def validate(config: TrainConfig) -> None:
+    """Every range and combination of a typed config, before anything builds an env: ValueError
+    whose message starts with the field it refuses (so that :func:`resolve_config` names its file)."""
+    c = config
+    for f in dataclasses.fields(c):
+        if "limit" in f.metadata and getattr(c, f.name) is not None:
+            f.metadata["limit"].check(f.name, getattr(c, f.name))
+    if c.agent == "none" and c.optimiser == "none":
+        raise ValueError("agent 'none' with optimiser 'none' trains nothing; pick an agent, an optimiser or both")
+    if c.agent != "none" and c.agent not in AGENTS and ":" not in c.agent:
+        raise ValueError(f"unknown agent {c.agent!r}; choose from {', '.join(AGENTS)}, none, or 'module:Class'")
+    if ":" in c.agent:  # imported and checked now, not after a warm start of minutes
+        check_agent_class(c.agent)
+    if c.optimiser != "none" and c.optimiser not in OPTIMISERS:
+        raise ValueError(f"unknown optimiser {c.optimiser!r}; choose from {', '.join(OPTIMISERS)}, none")
+    if c.gait not in GAITS:
+        raise ValueError(f"unknown gait {c.gait!r}; choose from {', '.join(GAITS)}")
+    if c.optimiser_restarts < 1 or (c.optimiser_restarts > 1 and c.optimiser != "cmaes"):
+        raise ValueError(f"optimiser_restarts must be >= 1, and > 1 only for cmaes; got {c.optimiser_restarts} "
+                         f"for {c.optimiser}")
+    BipedalWalkConfig(residual_form=c.residual_form)  # an unknown name fails here
+    _check_family(c)
+    for name in ("profile", "eval_profile", "bb_warmstart_profile"):
+        if getattr(c, name) is not None:
+            try:
+                BipedalWalkConfig(robot=c.robot, profile=getattr(c, name))
+            except ValueError as error:
+                raise ValueError(f"{name}: {error}") from None
+    for name in ("steps", "episodes_per_update", "bb_warmstart_episodes_per_update", "eval_every",
+                 "eval_episodes", "checkpoint_every", "n_envs"):
+        if getattr(c, name) <= 0:
+            raise ValueError(f"{name} must be > 0, got {getattr(c, name)}")
+    if c.env_workers is not None and not 0 <= c.env_workers <= c.n_envs:
+        raise ValueError(f"env_workers must be None or an integer in [0, n_envs = {c.n_envs}], got {c.env_workers!r}")
+    if c.checkpoint_minutes is not None and not c.checkpoint_minutes > 0:
+        raise ValueError(f"checkpoint_minutes must be > 0 or None, got {c.checkpoint_minutes}")
+    for name in ("optimiser_warmup_episodes", "bb_warmstart_episodes", "bb_warmstart_finalists", "bb_finalists",
+                 "fall_penalty", "video_seconds"):
+        if not getattr(c, name) >= 0:
+            raise ValueError(f"{name} must be >= 0, got {getattr(c, name)}")
+    if not c.residual_scale >= 0:
+        raise ValueError(f"residual_scale must be >= 0, got {c.residual_scale}")
+    if not c.optimiser_sigma > 0:
+        raise ValueError(f"optimiser_sigma must be > 0, got {c.optimiser_sigma}")
+    if c.optimiser_budget is not None and c.optimiser_budget < 1:
+        raise ValueError(f"optimiser_budget must be >= 1 or None, got {c.optimiser_budget}")
+    if c.fitness not in FITNESSES:
+        raise ValueError(f"fitness must be one of {', '.join(FITNESSES)}, got {c.fitness!r}")
+    if c.fitness_episodes not in FITNESS_EPISODES:
+        raise ValueError(f"fitness_episodes must be one of {', '.join(FITNESS_EPISODES)}, got {c.fitness_episodes!r}")
+    if c.fitness_episodes == "policy_mean" and c.family != "arrl":
+        raise ValueError(f"fitness_episodes 'policy_mean' needs an agent and an optimiser (ARRL); "
+                         f"{FAMILY_NAMES[c.family]} has no policy mean to score theta' with")
+    if c.bb_resets not in ("random", "spread"):
+        raise ValueError(f"bb_resets must be 'random' or 'spread', got {c.bb_resets!r}")
+    if c.theta0 not in ("random", "middle"):
+        try:
+            as_theta(c.theta0, c.gait, c.env_kwargs["gait_ranges"])
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"theta0 must be 'random', 'middle' or theta' values: {error}") from None
+
+
+def _check_family(c: TrainConfig) -> None:
+    """What a family cannot run with: the parts it lacks set to another value than its own."""
+    lacks = []  # (name, value, the family's own value, why)
+    if c.family != "arrl":
+        lacks.append(("bb_warmstart_episodes", c.bb_warmstart_episodes, 0,
+                      "a black-box warm start only runs before ARRL"))
+    if c.family == "rl":
+        lacks.append(("residual_scale", c.residual_scale, 1.0, "the agent drives the joints alone"))
+    if c.family == "bb":
+        lacks.append(("optimiser_warmup_episodes", c.optimiser_warmup_episodes, 0,
+                      "the optimiser is told from the first episode"))
+    for name, value, own, why in lacks:
+        if value != own:
+            raise ValueError(f"{name} {value} contradicts {FAMILY_NAMES[c.family]}: {why}; "
+                             f"leave it unset or set it to {own}")
+    progressive = c.env_kwargs["progressive_starts"]
+    if c.family != "arrl" and progressive != 0.0:
+        raise ValueError(f"env_kwargs.progressive_starts {progressive} contradicts {FAMILY_NAMES[c.family]}: it "
+                         "ramps in a gait and then a residual, which only ARRL's RL phase has; leave it unset or "
+                         "set it to 0")
+
+
+def default_config(agent: str = TrainConfig.agent, optimiser: str = TrainConfig.optimiser, **overrides) -> TrainConfig:
+    """A run of ``agent`` and ``optimiser`` at its family's defaults (:data:`FAMILY_DEFAULTS` over
+    TrainConfig's), with ``overrides`` (TrainConfig fields; ``rl`` and ``env_kwargs`` as tables) on top."""
+    return TrainConfig(**{**FAMILY_DEFAULTS[family_of(agent, optimiser)], "agent": agent, "optimiser": optimiser,
+                          **overrides})
+
+
+def applicable(values: dict, agent: str, optimiser: str) -> dict:
+    """The values of a preset or of a sweep's shared overrides that apply to a run of ``agent`` and
+    ``optimiser``: without the ones its family sets itself (:data:`FAMILY_DEFAULTS`), the warm start's
+    and the progressive starts outside ARRL, and the CMA-ES restarts with another optimiser."""
+    family = family_of(agent, optimiser)
+    kept = {name: value for name, value in values.items()
+            if name not in FAMILY_DEFAULTS[family] and not (family != "arrl" and name.startswith("bb_warmstart_"))
+            and not (optimiser != "cmaes" and name == "optimiser_restarts")}
+    if family != "arrl" and "env_kwargs" in kept:
+        kept["env_kwargs"] = {k: v for k, v in kept["env_kwargs"].items() if k != "progressive_starts"}
+    return kept
 
 
 # ARRL from a walking gait: a pure black-box warm start on the nominal robot (800 CMA steps, each
@@ -358,7 +370,7 @@ PRESETS = {
     #    start's gait sits at the paper's bounds of dx and omega, so walking faster is the residual's
     #    job. For its first 800 episodes theta' holds the warm start's choice, so the residual learns
     #    over a fixed base (as in residual policy learning); then the same CMA continues with H = 3,
-    #    told only returns of episodes that ran with its candidate. The ``rl`` values below are PPO's,
+    #    told only returns of episodes that ran with its candidate. The ``rl.ppo`` values below are
     #    used by --agent ppo; ARS takes its own defaults (learning/agents.py).
     "quick": {
         "agent": "ars",
@@ -372,7 +384,7 @@ PRESETS = {
         **_WALKING_START,
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
-        "rl": {"net_arch": (128, 128), "n_steps": 1024, "batch_size": 256, "n_epochs": 10, "log_std_init": -1.5},
+        "rl": {"net_arch": (128, 128), "batch_size": 256, "ppo": {"n_steps": 1024, "n_epochs": 10, "log_std_init": -1.5}},
         # 3. Half the RL phase's training episodes start under progressive deployment's ramps (paper
         #    eqs. 8-9), so the residual also learns from the states a progressive start passes through
         #    (docs/learning.md, progressive starts).
@@ -399,8 +411,8 @@ PRESETS = {
         "eval_every": 100_000,
         "checkpoint_every": 100_000,
         # each update runs while the env workers step (learning/overlap.py): 1.3x the synchronous loop
-        "rl": {"net_arch": (256, 256), "batch_size": 256, "learning_starts": 10_000, "updates_per_env_step": 0.0625,
-               "overlap_updates": True},
+        "rl": {"net_arch": (256, 256), "batch_size": 256,
+               "off_policy": {"learning_starts": 10_000, "updates_per_env_step": 0.0625, "overlap_updates": True}},
         "env_kwargs": {"observe_gait_state": True},
     },
 }
@@ -418,8 +430,6 @@ def _merge(base: dict, update: dict) -> dict:
 
 def read_config_fields(path: str | Path) -> dict:
     """TrainConfig fields from a JSON file (a user's --config, a run's config.json); ValueError naming it."""
-    from arrl.learning.rundir import read_json
-
     data = read_json(path)
     unknown = set(data) - {f.name for f in dataclasses.fields(TrainConfig)}
     if unknown:
@@ -428,33 +438,39 @@ def read_config_fields(path: str | Path) -> dict:
 
 
 def resolve_config(preset: str = DEFAULT_PRESET, file: str | Path | None = None, **overrides) -> TrainConfig:
-    """Preset, then the JSON config file, then explicit overrides (None values are ignored).
+    """Preset, then the JSON config file, then explicit overrides (None values are ignored), over the
+    family's defaults (:func:`default_config`).
 
     The preset's values that do not apply to the run's family are dropped (:func:`applicable`); the
     user's own (file or overrides) are kept, so that one the family contradicts is refused."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose from {', '.join(PRESETS)}")
-    user = read_config_fields(file) if file is not None else {}
-    user = _merge(user, {k: v for k, v in overrides.items() if v is not None})
+    user = check_config_values(read_config_fields(file), f"{file}: ") if file is not None else {}
+    file_keys = set(user)
+    user = _merge(user, check_config_values({k: v for k, v in overrides.items() if v is not None}))
     chosen = {**PRESETS[preset], **user}
     agent, optimiser = chosen.get("agent", TrainConfig.agent), chosen.get("optimiser", TrainConfig.optimiser)
     merged = _merge(applicable(PRESETS[preset], agent, optimiser), user)
-    if file is not None:
-        check_config_values(user, f"{file}: ")
     try:
-        return TrainConfig(**merged)
+        return default_config(**merged)
     except ValueError as error:  # a range or a combination: name the file where the key came from it
         key = re.match(r"[a-z_0-9]*", str(error)).group()  # messages start with the field they refuse
-        if file is not None and key in user:
+        if key in file_keys:
             raise ValueError(f"{file}: {error}") from None
         raise
 
 
-def check_config_values(values, where: str = "") -> None:
-    """The types of a mapping of TrainConfig fields (a --config file, a sweep's overrides), nested
-    ``rl`` and ``env_kwargs`` included; ValueError ``"{where}{key} must be ..."`` naming the first bad key."""
+def check_config_values(values, where: str = "") -> dict:
+    """A mapping of TrainConfig fields (a --config file, a sweep's overrides) with every value held
+    to its field's type, nested ``rl`` (as :func:`~arrl.learning.agents.nest_rl`: in its nested form)
+    and ``env_kwargs`` included; ValueError ``"{where}{key} must be ..."`` naming the first bad key."""
     values = check_fields(TrainConfig, values, where, skip=("rl", "env_kwargs"))
     if "rl" in values:
-        check_fields(RLConfig, values["rl"], f"{where}rl.")
+        values["rl"] = nest_rl(values["rl"], f"{where}rl.")
     if "env_kwargs" in values:
-        check_fields(TrainEnvConfig, values["env_kwargs"], f"{where}env_kwargs.")
+        if not isinstance(values["env_kwargs"], dict):
+            raise ValueError(f"{where}env_kwargs must be a table (JSON object) of env options, "
+                             f"got {values['env_kwargs']!r}")
+        options = {k: v for k, v in values["env_kwargs"].items() if k in ENV_OPTIONS}  # the others: env_options
+        check_fields(BipedalWalkConfig, options, f"{where}env_kwargs.")
+    return values

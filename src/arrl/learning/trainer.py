@@ -139,7 +139,7 @@ class Trainer:
 
     def _fresh(self) -> None:
         c = self.config
-        ranges = c.env_kwargs.gait_ranges
+        ranges = c.env_kwargs["gait_ranges"]
         if c.theta0 == "random":  # the paper: initial theta' random in range
             theta0 = random_theta(c.gait, np.random.default_rng(c.seed), ranges)
         else:  # "middle": the optimiser starts at the centre of its unit cube

@@ -12,15 +12,15 @@ A user's sweep is a TOML file of the same pieces (see :func:`load_spec` and docs
 from __future__ import annotations
 
 import dataclasses
-import functools
 import itertools
 import json
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from arrl.learning.agents import RLConfig
-from arrl.learning.config import PRESETS, TrainConfig, applicable, check_config_values, resolve_config
+from arrl.learning.agents import RL_KEYS
+from arrl.learning.config import (PRESETS, TrainConfig, applicable, check_config_values, family_of,
+                                  resolve_config)
 
 PAPER_GAITS = ("sine", "rose", "triangle", "line")  # the column order of the paper's Tables I and II
 PAPER_OPTIMISERS = ("tbpsa", "bo", "cmaes")  # the row order of the paper's tables
@@ -29,11 +29,6 @@ PAPER_TRIALS = 3  # "all the results are averaged over three trials" (section IV
 # what a sweep sets for every trial unless its overrides say otherwise: a sweep is for numbers,
 # and `arrl demo --policy RUN` renders any of its runs afterwards
 SWEEP_DEFAULTS = {"video_seconds": 0.0}
-
-
-@functools.cache
-def _family(agent: str, optimiser: str) -> str:
-    return TrainConfig(agent=agent, optimiser=optimiser).family
 
 
 @dataclass(frozen=True)
@@ -47,7 +42,7 @@ class Method:
     @property
     def family(self) -> str:
         """"rl", "bb" or "arrl": the trainer's :attr:`TrainConfig.family`."""
-        return _family(self.agent, self.optimiser)
+        return family_of(self.agent, self.optimiser)
 
     @property
     def label(self) -> str:
@@ -111,7 +106,7 @@ class SweepSpec:
     steps: int | None = None  # t_max of every trial; None: the preset's (3e6 for the paper)
     seeds: tuple[int, ...] = tuple(range(PAPER_TRIALS))  # one trial per method and seed
     grid: tuple[GridBlock, ...] = PAPER_GRID
-    overrides: dict = field(default_factory=dict)  # TrainConfig fields (nested "rl") for every trial
+    overrides: dict = field(default_factory=dict)  # TrainConfig fields (tables "rl", "env_kwargs") for every trial
     cpus_per_trial: int | None = None  # cores one trial uses (Ray's CPU request); None: its env workers (at least 1)
 
     def __post_init__(self):
@@ -169,7 +164,6 @@ class SweepSpec:
 
 
 _FIELDS = {f.name for f in dataclasses.fields(TrainConfig)}
-_RL_FIELDS = {f.name for f in dataclasses.fields(RLConfig)}
 _OWN = ("agent", "optimiser", "gait", "seed", "steps")  # set per trial by the grid, not by overrides
 
 
@@ -183,7 +177,7 @@ def _check_overrides(overrides: dict) -> None:
                          "(steps: the sweep's `steps` or --steps)")
     if not isinstance(overrides.get("rl", {}), dict):
         raise ValueError("overrides.rl must be a table of RLConfig fields")
-    unknown = sorted(set(overrides.get("rl", {})) - _RL_FIELDS)
+    unknown = sorted(set(overrides.get("rl", {})) - RL_KEYS)
     if unknown:
         raise ValueError(f"unknown RLConfig fields in overrides.rl: {', '.join(unknown)}")
     check_config_values(overrides, "overrides.")  # types, before any trial's config is resolved
