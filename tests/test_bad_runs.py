@@ -79,7 +79,7 @@ def test_a_run_checkpointed_before_a_config_field_existed_resumes(tiny_bb_run, t
     for path in [run / "config.json", *(run / "checkpoints").glob("ckpt-*/config.json")]:
         data = json.loads(path.read_text())
         fields = data.get("config", data)
-        del fields["rl"]["overlap_updates"]  # as an older version wrote them
+        del fields["rl"]["off_policy"]["overlap_updates"]  # as an older version wrote them
         if "sha256" in data:
             data["sha256"] = "0" * 64  # its hash was of the older field set
         path.write_text(json.dumps(data))

@@ -6,7 +6,8 @@ log. :func:`conform` holds one value to a type hint (``float`` means a finite re
 bool; ``int`` a whole number, never a bool; a ``tuple`` hint takes a JSON list of that shape), and
 :func:`check_fields` holds a mapping to a dataclass: no unknown key, every given value of its
 field's type. Each error is one line naming the field (``rl.learning_rate``, ``torque_limits[3]``).
-Ranges are the dataclasses' own checks, run after these.
+Ranges are the dataclasses' own checks, run after these. :func:`field_docs` reads a dataclass's
+field docstrings, from which the command line's help is made.
 """
 
 from __future__ import annotations
