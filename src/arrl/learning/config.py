@@ -198,7 +198,9 @@ class TrainConfig:
 
     def identity(self) -> dict:
         """The resolved fields that make a run what it is: all but ``steps`` and ``history``, which a
-        resume may extend (a checkpoint records them, :meth:`identity_sha256` their hash)."""
+        resume may extend (a checkpoint records them, :meth:`identity_sha256` their hash). A checkpoint
+        made before the rl tables recorded them flat, under another hash: the trainer reads its record
+        back through TrainConfig, which takes the flat form, and compares the identities."""
         return {k: v for k, v in json.loads(json.dumps(self.to_dict(), default=list)).items()
                 if k not in ("steps", "history")}
 
