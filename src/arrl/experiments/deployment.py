@@ -37,7 +37,7 @@ from arrl.experiments.export import deploy_spec
 from arrl.experiments.policy import initial_theta, load_best, load_run_config
 from arrl.experiments.report_rows import row as figures, run_report
 from arrl.experiments.rollout import params_robot
-from arrl.learning.config import TrainConfig
+from arrl.learning.config import default_config
 from arrl.sim.profiles import evaluation_profiles
 
 
@@ -113,7 +113,7 @@ def _source(path: Path):
     except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
         raise ValueError(f"{path} is neither a run folder nor a theta' file with 'gait' and 'theta': {error}") from None
 
-    config = TrainConfig(robot=params_robot(path), agent="none", gait=gait)
+    config = default_config("none", robot=params_robot(path), gait=gait)
     return f"{path.stem} theta' (bb, {gait})", config, as_theta(theta, gait), None
 
 
