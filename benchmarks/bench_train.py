@@ -31,7 +31,7 @@ import json
 import tempfile
 
 from arrl.envs.episodes import run_episodes
-from arrl.learning.config import resolve_config
+from arrl.learning.presets import resolve_config
 from arrl.envs.run import make_env
 from arrl.learning.trainer import EVAL_SEED_OFFSET, Trainer
 

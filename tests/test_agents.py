@@ -8,7 +8,8 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from arrl.learning.agents import RLConfig, make_agent
+from arrl.learning.agents import make_agent
+from arrl.learning.rl_config import RLConfig
 from arrl.learning.residual_td3 import ResidualTD3
 
 SMALL = dict(learning_starts=50, batch_size=32, net_arch=(16, 16), zero_init_residual=False)

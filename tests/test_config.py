@@ -13,9 +13,9 @@ import pytest
 
 from arrl.cli.main import main
 from arrl.envs.bipedal import BipedalWalkConfig
-from arrl.learning.agents import ARSConfig, OffPolicyConfig, PPOConfig, RLConfig
-from arrl.learning.config import (ENV_OPTIONS, FAMILY_DEFAULTS, PRESETS, TrainConfig, applicable, default_config,
-                                  resolve_config)
+from arrl.learning.rl_config import ARSConfig, OffPolicyConfig, PPOConfig, RLConfig
+from arrl.learning.config import ENV_OPTIONS, FAMILY_DEFAULTS, TrainConfig, applicable, default_config
+from arrl.learning.presets import PRESETS, resolve_config
 from arrl.envs.run import make_env
 from arrl.learning.trainer import Trainer
 

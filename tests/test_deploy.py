@@ -374,7 +374,7 @@ def test_the_quick_presets_clock_and_reward_weights_reach_the_runtime(tmp_path):
     weighted 2): its export observes the clock and scores with that reward, so the runtime driven
     by the run's own policy replays the training env's episode (actions and return)."""
     from arrl.experiments.export import export_run
-    from arrl.learning.config import PRESETS
+    from arrl.learning.presets import PRESETS
 
     env_kwargs = {k: PRESETS["quick"]["env_kwargs"][k] for k in ("observe_gait_state", "distance_weight")}
     assert env_kwargs == {"observe_gait_state": True, "distance_weight": 2.0}  # what this test stands for

@@ -24,13 +24,13 @@ from arrl.sim.profiles import (
     Profile,
     ProfileDraw,
     Range,
-    _check_declarations,
-    _check_range,
     axis,
     evaluation_profiles,
     get_profile,
     profile_names,
 )
+from arrl.sim.profiles.catalogue import _check_range
+from arrl.sim.profiles.profile import _check_declarations
 from arrl.sim.sim_robot import SimRobot
 from arrl.sim.simulator import Simulator
 

@@ -15,7 +15,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from arrl.learning.config import TrainConfig, applicable, resolve_config
+from arrl.learning.config import TrainConfig, applicable
+from arrl.learning.presets import resolve_config
 from arrl.learning.rundir import RunError
 from arrl.learning.trainer import Trainer
 from runs import EPISODE, TINY, tiny  # noqa: F401  (the tiny budget every training test starts from)

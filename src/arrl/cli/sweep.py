@@ -7,7 +7,7 @@ from pathlib import Path
 
 from arrl import limits
 from arrl.cli.common import CliError, add_bounded, emit
-from arrl.learning.config import PRESETS
+from arrl.learning.presets import PRESETS
 from arrl.experiments.policy import load_run_config
 from arrl.experiments.sweep.grid import load_spec
 from arrl.experiments.sweep.report import write_report

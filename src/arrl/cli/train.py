@@ -9,14 +9,17 @@ from pathlib import Path
 from arrl import limits
 from arrl.controllers.gaits import GAITS
 from arrl.envs.bipedal import RESIDUAL_FORMS
-from arrl.experiments.evaluate import DEFAULT_SEED
-from arrl.learning.agents import AGENTS, RL_SECTIONS, RLConfig
-from arrl.learning.config import DEFAULT_PRESET, PRESETS, TrainConfig, applicable, resolve_config
+from arrl.experiments.evaluate import DEFAULT_SEED, evaluate_run, evaluation_table
+from arrl.learning.agents import AGENTS
+from arrl.learning.rl_config import RL_SECTIONS, RLConfig
+from arrl.learning.config import TrainConfig, applicable
+from arrl.learning.presets import DEFAULT_PRESET, PRESETS, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
-from arrl.robots import DEFAULT_ROBOT
+from arrl.robots import check_robot, DEFAULT_ROBOT
 from arrl.typed import field_docs
 from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
                              writable_folder)
+from arrl.experiments.policy import load_run_config
 
 # free space a run needs for its checkpoints: an off-policy agent's replay buffer of 1e6 steps is ~150 MB
 TRAIN_ROOM_BYTES = 500_000_000
@@ -87,8 +90,6 @@ def add_field_option(parser, name: str, limit=None, **kwargs) -> None:
 
 def _resume_config(args):
     """The run's own config; every option given must agree with it (``--steps`` may only grow)."""
-    from arrl.experiments.policy import load_run_config
-
     config = load_run_config(args.out)
     explicit = {name: getattr(args, name) for name in _FIELD_OPTIONS if getattr(args, name) is not None}
     source = {name: f"--{name.replace('_', '-')} {value}" for name, value in explicit.items()}
@@ -135,7 +136,7 @@ def cmd_train(args) -> int:
     if not args.resume and Path(out, "config.json").exists():
         raise CliError(f"{out} already holds a run; use --resume or another --out")
     writable_folder(out, "--out", room_bytes=TRAIN_ROOM_BYTES)  # before the warm start, not at its checkpoint
-    from arrl.experiments.training import train_and_report
+    from arrl.experiments.training import train_and_report  # torch and SB3 load only when a run trains
 
     summary = train_and_report(config, out, resume=args.resume, show_progress=not args.no_progress)
     summary["run"] = out
@@ -144,12 +145,8 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from arrl.experiments.evaluate import evaluate_run, evaluation_table
-
     if not Path(args.run, "config.json").is_file():
         raise CliError(f"--run {args.run!r} is not a run folder (no config.json)")
-    from arrl.experiments.policy import load_run_config
-    from arrl.robots import check_robot
 
     check_robot(args.robot, load_run_config(args.run).robot, f"run {args.run!r}")
     report = evaluate_run(args.run, args.profile, args.episodes, args.seed, progressive=progressive_config(args))

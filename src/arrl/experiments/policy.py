@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.learning.config import TrainConfig, read_config_fields
+from arrl.learning.config import TrainConfig
+from arrl.learning.presets import read_config_fields
 from arrl.learning.rundir import read_json
 from arrl.envs.run import make_env
 from arrl.controllers.base_controller import THETA_NAMES

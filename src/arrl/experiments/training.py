@@ -12,6 +12,8 @@ import numpy as np
 from arrl.learning.config import TrainConfig
 from arrl.envs.episodes import run_episodes
 from arrl.learning.trainer import Trainer
+from arrl.experiments.policy import load_best
+from arrl.sim.render import FrameClock, Renderer, VideoWriter
 
 
 def _read(path: Path) -> list[dict]:
@@ -69,8 +71,6 @@ def plot_learning_curve(run: str | Path, out: str | Path | None = None) -> Path:
 
 def record_video(env, policy, path: str | Path, seconds: float, seed: int = 0, fps: int = 30) -> dict:
     """One episode of ``policy`` (None: base controller alone), its first ``seconds`` rendered to MP4."""
-    from arrl.sim.render import FrameClock, Renderer, VideoWriter
-
     sim = env.unwrapped.sim
     control_dt = env.unwrapped.ticks_per_step * sim.dt
     every = max(int(round(1.0 / (fps * control_dt))), 1)  # a frame every N env steps, from the first one
@@ -91,8 +91,6 @@ def train_and_report(config: TrainConfig, out: str | Path, resume: bool = False,
     summary = Trainer(config, out, resume=resume, show_progress=show_progress).run()
     summary["learning_curve"] = str(plot_learning_curve(out))
     if config.video_seconds > 0:
-        from arrl.experiments.policy import load_best
-
         _, env, policy = load_best(out, profile="nominal")
         video = Path(out) / "best.mp4"
         try:

@@ -18,9 +18,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from arrl.learning.agents import RL_KEYS
-from arrl.learning.config import (PRESETS, TrainConfig, applicable, check_config_values, family_of,
-                                  resolve_config)
+from arrl.learning.rl_config import RL_KEYS
+from arrl.learning.config import TrainConfig, applicable, family_of
+from arrl.learning.presets import PRESETS, check_config_values, resolve_config
 from arrl.robots import same_robot
 
 PAPER_GAITS = ("sine", "rose", "triangle", "line")  # the column order of the paper's Tables I and II
