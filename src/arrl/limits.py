@@ -44,8 +44,12 @@ TROT_VX = Limit(-1.0, 2.0, "m/s")  # forward command of the convex-MPC trot
 # (`arrl quad-envelope`, docs/results/gaits.md); the bound's backward commands are not tracked
 QUAD_GAIT_VX = {
     **{gait: TROT_VX for gait in ("trot", "flying_trot", "pronk", "pace", "gallop", "walk")},
+    "fast_trot": Limit(0.0, 3.5, "m/s"),  # 10 of 10 seeds hold 3.5 m/s for 10 s; 3.7 (the hardware's) 8 of 10
     "bound": Limit(0.0, 2.0, "m/s"),
 }
+# what a forward command of any four-legged gait may be (the option's bound); its gait's own range
+# in QUAD_GAIT_VX, or the robot's, is checked next
+QUAD_VX = Limit(min(v.low for v in QUAD_GAIT_VX.values()), max(v.high for v in QUAD_GAIT_VX.values()), "m/s")
 TROT_VY = Limit(-0.8, 0.8, "m/s")  # lateral command
 TROT_YAW_RATE = Limit(-2.5, 2.5, "rad/s")  # turning command
 PUSH = Limit(0.0, 10.0, "N s")  # lateral impulse on the torso (20 N s topples the trot)

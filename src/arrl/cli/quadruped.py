@@ -16,7 +16,8 @@ def register(subparsers) -> None:
                    help="the moving gait (Cheetah-Software's offset/duration set; docs/limits.md gives each one's speeds)")
     p.add_argument("--gait-change", action="append", default=[], metavar="T:GAIT", type=_gait_change,
                    help="change to GAIT T s after the command starts, at its first safe phase (repeatable)")
-    p.add_argument("--vx", type=bounded(limits.TROT_VX), default=0.5, help=with_limit("forward command", limits.TROT_VX))
+    p.add_argument("--vx", type=bounded(limits.QUAD_VX), default=0.5,
+                   help=with_limit("forward command; each gait's own range in docs/limits.md", limits.QUAD_VX))
     p.add_argument("--vy", type=bounded(limits.TROT_VY), default=0.0,
                    help=with_limit("lateral command (left positive)", limits.TROT_VY))
     p.add_argument("--yaw-rate", type=bounded(limits.TROT_YAW_RATE), default=0.0,
@@ -55,7 +56,7 @@ def _speeds(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of speeds") from None
     for v in speeds:
         try:
-            limits.TROT_VX.check("speed", v)
+            limits.QUAD_VX.check("speed", v)
         except ValueError as error:
             raise argparse.ArgumentTypeError(str(error)) from None
     return speeds

@@ -29,12 +29,13 @@ one 500 Hz tick; their shared state is the controller's.
 from __future__ import annotations
 
 import time
+import dataclasses
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from arrl.controllers.mpc.gait import STAND, TROT, Gait, gait_named
+from arrl.controllers.mpc.gait import GAITS, STAND, TROT, Gait, gait_named
 from arrl.controllers.mpc.legs import LegKinematics
 from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig, Solution
 from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew, yaw_rotations
@@ -76,6 +77,11 @@ class LocomotionConfig:
     # (the sensor_lag profile: yaw-rate noise of 0.11 rad/s) never reads still sample by sample
     settle_filter_s: float = 0.2
     stop_speed: float = 0.1  # m/s, |v_xy| under which a stopping trot may put all feet down
+    # per moving gait (a name of GAITS), the fields it runs with instead of these: LocomotionConfig
+    # fields, "mpc" a table of MPCConfig fields (Cheetah-Software tunes its horizon, weights and swing
+    # per gait too). The MPC period and the settle and stop tests stay the robot's: a change of gait
+    # in motion keeps the MPC's clock.
+    gait_settings: dict = field(default_factory=dict, hash=False)
 
     def __post_init__(self):
         if self.ticks_per_mpc < 1 or self.gait_period_steps < 2 or self.gait_period_steps % 2:
@@ -91,6 +97,29 @@ class LocomotionConfig:
         for name in ("swing_kp", "swing_kd", "stance_kd"):
             if len(getattr(self, name)) != 3 or min(getattr(self, name)) < 0:
                 raise ValueError(f"{name} needs three non-negative gains (abad, hip, knee)")
+        for gait, own in self.gait_settings.items():
+            if gait not in GAITS:
+                raise ValueError(f"gait_settings: unknown gait {gait!r}; known: {', '.join(GAITS)}")
+            fixed = sorted(set(own) & set(_ROBOT_WIDE))
+            if fixed:
+                raise ValueError(f"gait_settings.{gait}: {', '.join(fixed)} cannot change with the gait")
+            try:
+                self.for_gait(gait)
+            except TypeError as error:  # an unknown field
+                raise ValueError(f"gait_settings.{gait}: {error}") from None
+
+    def for_gait(self, gait: str) -> LocomotionConfig:
+        """The config the moving gait ``gait`` runs with: this one, with its ``gait_settings`` in place."""
+        own = dict(self.gait_settings.get(gait, {}))
+        if not own:
+            return self
+        mpc = dataclasses.replace(self.mpc, **own.pop("mpc", {}))
+        return dataclasses.replace(self, mpc=mpc, gait_settings={}, **own)
+
+
+# LocomotionConfig fields a gait's settings must leave as the robot's
+_ROBOT_WIDE = ("ticks_per_mpc", "leg_update_ticks", "settle_speed", "settle_yaw_rate", "settle_time",
+               "settle_filter_s", "stop_speed", "gait_settings")
 
 
 class ConvexMPCLocomotion:
@@ -106,7 +135,10 @@ class ConvexMPCLocomotion:
 
     def __init__(self, robot: Robot, config: LocomotionConfig | None = None, gait: Gait | str = TROT):
         config = config or definition_of(robot.params).locomotion
-        self.robot, self.config = robot, config
+        self.robot, self.config = robot, config  # config: the running gait's (LocomotionConfig.for_gait)
+        self._robot_config = config
+        self._gait_configs: dict[str, LocomotionConfig] = {}
+        self._mpcs: dict[MPCConfig, ConvexMPC] = {}
         self.dt = robot.dt
         stance = quadruped_stance(robot.params)
         self._model = build_model(robot.params)  # the controller's own model of the robot
@@ -114,8 +146,9 @@ class ConvexMPCLocomotion:
         self.body = SingleRigidBody.from_model(self._model, stance.q)
         self.legs = LegKinematics(robot.params)
         self.mpc_dt = config.ticks_per_mpc * self.dt
-        self.mpc = ConvexMPC(self.body, self.mpc_dt, config.mpc)
-        self.body_height = config.body_height if config.body_height is not None else float(stance.base_pos[2])
+        self.mpc = self._mpcs[config.mpc] = ConvexMPC(self.body, self.mpc_dt, config.mpc)
+        self._stance_height = float(stance.base_pos[2])
+        self.body_height = config.body_height if config.body_height is not None else self._stance_height
         self.foot_radius = robot.params.foot_radius
         self.gait: Gait = STAND
         self.period_ticks = self._cycle_ticks(STAND)  # leg-controller ticks of the current gait's cycle
@@ -194,14 +227,26 @@ class ConvexMPCLocomotion:
         else:
             self._requested_gait = gait
 
+    def _config_of(self, gait: Gait) -> LocomotionConfig:
+        if gait.name not in self._gait_configs:
+            self._gait_configs[gait.name] = self._robot_config.for_gait(gait.name)
+        return self._gait_configs[gait.name]
+
     def _cycle_steps(self, gait: Gait) -> int:
-        return gait.period_steps or self.config.gait_period_steps
+        return gait.period_steps or self._config_of(gait).gait_period_steps
 
     def _cycle_ticks(self, gait: Gait) -> int:
         return self._cycle_steps(gait) * self.config.ticks_per_mpc
 
     def _enter_gait(self, gait: Gait, step: int = 0) -> None:
-        """Move in ``gait`` from MPC step ``step`` of its cycle on."""
+        """Move in ``gait`` from MPC step ``step`` of its cycle on, with its settings."""
+        config = self.config = self._config_of(gait)
+        if config.mpc not in self._mpcs:
+            self._mpcs[config.mpc] = ConvexMPC(self.body, self.mpc_dt, config.mpc)
+        self.mpc = self._mpcs[config.mpc]
+        self.body_height = config.body_height if config.body_height is not None else self._stance_height
+        self._gains_stance = (np.zeros(3), np.asarray(config.stance_kd, float))
+        self._gains_swing = (np.asarray(config.swing_kp, float), np.asarray(config.swing_kd, float))
         self.gait, self.period_ticks = gait, self._cycle_ticks(gait)
         self._gait_tick = step * self.config.ticks_per_mpc
 
