@@ -33,7 +33,8 @@ import tempfile
 from arrl.envs.episodes import run_episodes
 from arrl.learning.config import resolve_config
 from arrl.envs.run import make_env
-from arrl.learning.trainer import EVAL_SEED_OFFSET, Trainer
+from arrl.learning.evaluation import EVAL_SEED_OFFSET
+from arrl.learning.trainer import Trainer
 
 LOOPS = {
     "single_td3": ({"agent": "td3", "n_envs": 1,
@@ -68,12 +69,12 @@ def _loop(name: str, scale: float, episode_steps: int) -> dict:
         trainer = Trainer(config, out, show_progress=False)
         summary = trainer.run()
         start_env = make_env(config, config.eval_profile)
-        start_env.set_theta(trainer.scheduler.theta)  # the final theta' alone: what the residual added
+        start_env.set_theta(trainer.state.scheduler.theta)  # the final theta' alone: what the residual added
         alone = run_episodes(start_env, None, config.eval_episodes, seed=EVAL_SEED_OFFSET + config.seed)
         final = summary["best_eval_return"]
-    minutes = trainer.counters.train_seconds / 60
-    return {"steps": trainer.counters.main_steps, "train_seconds": trainer.counters.train_seconds,
-            "env_steps_per_s": trainer.counters.main_steps / trainer.counters.train_seconds,
+    minutes = trainer.state.counters.train_seconds / 60
+    return {"steps": trainer.state.counters.main_steps, "train_seconds": trainer.state.counters.train_seconds,
+            "env_steps_per_s": trainer.state.counters.main_steps / trainer.state.counters.train_seconds,
             "final_eval_return": final, "theta_alone_return": alone["mean_return"],
             "return_gain_per_minute": (final - alone["mean_return"]) / minutes}
 

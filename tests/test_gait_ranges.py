@@ -51,7 +51,7 @@ def test_a_run_searches_theta_in_its_envs_ranges_and_records_them(tmp_path):
     trainer.run()
     assert json.loads((tmp_path / "run" / "config.json").read_text())["env_kwargs"]["gait_ranges"] == "wide"
     low, high = theta_bounds(config.gait, "wide")
-    thetas = np.array([told["theta"] for told in trainer.bb_tells])
+    thetas = np.array([told["theta"] for told in trainer.state.bb_tells])
     assert np.all(thetas >= low - 1e-9) and np.all(thetas <= high + 1e-9)
 
 

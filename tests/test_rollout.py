@@ -11,7 +11,7 @@ from arrl.cli.main import main
 from arrl.controllers.base_controller import THETA_NAMES
 from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
 from arrl.experiments.rollout import RolloutConfig, read_params_file, run_rollout, write_params_file
-from arrl.learning.trainer import spread_settles
+from arrl.learning.evaluation import spread_settles
 
 THETA_DIR = Path(__file__).resolve().parents[1] / "robots" / "mini_cheetah" / "theta"
 SINE = dict(zip(THETA_NAMES, (0.481, 13.5, 0.02, 0.002, 0.0, 0.0, 0.046)))

@@ -17,6 +17,8 @@ import pytest
 from arrl.cli.main import main
 from arrl.learning.config import TrainConfig, applicable
 from arrl.learning.rundir import RunDir, RunError, RunLock
+from arrl.learning.checkpoints import Checkpointer
+from arrl.learning.metrics import RunMetrics
 from arrl.learning.trainer import Trainer
 
 EPISODE = 60
@@ -221,7 +223,7 @@ def tiny(**changes) -> TrainConfig:
 
 
 def _stop_after(monkeypatch, checkpoints: int) -> None:
-    original, calls = Trainer.checkpoint, []
+    original, calls = Checkpointer.save, []
 
     def checkpoint_then_die(self):
         path = original(self)
@@ -230,7 +232,7 @@ def _stop_after(monkeypatch, checkpoints: int) -> None:
             raise KeyboardInterrupt  # as a kill right after the write
         return path
 
-    monkeypatch.setattr(Trainer, "checkpoint", checkpoint_then_die)
+    monkeypatch.setattr(Checkpointer, "save", checkpoint_then_die)
 
 
 @pytest.fixture(scope="module")
@@ -359,14 +361,14 @@ def test_resume_refuses_contradicting_options_and_records_longer_steps(tmp_path,
 
 def test_checkpoints_come_by_the_clock_too(tmp_path, monkeypatch):
     clock = [0.0]
-    monkeypatch.setattr("arrl.learning.trainer._now", lambda: clock[0])
-    original = Trainer.episode_finished
+    monkeypatch.setattr("arrl.learning.checkpoints._now", lambda: clock[0])
+    original = RunMetrics.episode
 
-    def tick(self, end, phase):  # every episode takes "a minute"
+    def tick(self, end, step, phase):  # every episode takes "a minute"
         clock[0] += 60.0
-        return original(self, end, phase)
+        return original(self, end, step, phase)
 
-    monkeypatch.setattr(Trainer, "episode_finished", tick)
+    monkeypatch.setattr(RunMetrics, "episode", tick)
     out = tmp_path / "run"
     Trainer(tiny(agent="none", steps=300, checkpoint_every=10**6, eval_every=10**6, checkpoint_minutes=2.5,
                  bb_warmstart_episodes=0), out, show_progress=False).run()

@@ -17,6 +17,8 @@ import pytest
 
 from arrl.learning.config import TrainConfig, applicable, resolve_config
 from arrl.learning.rundir import RunError
+from arrl.learning.checkpoints import Checkpointer
+from arrl.learning.evaluation import Evaluator
 from arrl.learning.trainer import Trainer
 from runs import EPISODE, TINY, tiny  # noqa: F401  (the tiny budget every training test starts from)
 
@@ -93,9 +95,9 @@ def _recording(monkeypatch, method: str, attribute: str) -> dict:
     def patched(self):
         original(self)
         if attribute == "bb_env":
-            recorder["env"] = self.bb_env = ActionRecorder(self.bb_env)
+            recorder["env"] = self.state.bb_env = ActionRecorder(self.state.bb_env)
         else:  # the monitored env inside the DummyVecEnv
-            monitor = self.vec_env.envs[0]
+            monitor = self.state.vec_env.envs[0]
             recorder["env"] = monitor.env = ActionRecorder(monitor.env)
 
     monkeypatch.setattr(Trainer, method, patched)
@@ -109,7 +111,7 @@ def test_replay_buffer_holds_rl_actions_not_the_executed_sum(tmp_path, monkeypat
     trainer.run()
     recorder = recorded["env"]
     n = len(recorder.actions)
-    stored = trainer.model.replay_buffer.actions[:n, 0]
+    stored = trainer.state.model.replay_buffer.actions[:n, 0]
     np.testing.assert_allclose(stored, np.stack(recorder.actions), atol=1e-6)
     executed = np.stack(recorder.executed)
     assert np.abs(executed - np.stack(recorder.actions)).max() > 0.1
@@ -118,7 +120,7 @@ def test_replay_buffer_holds_rl_actions_not_the_executed_sum(tmp_path, monkeypat
 def test_pure_rl_runs_with_the_base_controller_off(tmp_path):
     trainer = Trainer(tiny(agent="td3", optimiser="none"), tmp_path, show_progress=False)
     trainer.run()
-    env = trainer.vec_env.envs[0].unwrapped
+    env = trainer.state.vec_env.envs[0].unwrapped
     assert env.base_controller_on is False and env.residual_scale == 1.0
     thetas = {tuple(float(r[k]) for k in r if k.startswith("theta_")) for r in read(tmp_path / "episodes.csv")}
     assert len(thetas) == 1 and not read(tmp_path / "optimiser.csv")
@@ -128,7 +130,7 @@ def test_pure_black_box_never_calls_an_agent(tmp_path, monkeypatch):
     recorder = _recording(monkeypatch, "_fresh", "bb_env")
     trainer = Trainer(tiny(agent="none", optimiser="cmaes"), tmp_path, show_progress=False)
     trainer.run()
-    assert trainer.model is None
+    assert trainer.state.model is None
     assert np.all(np.stack(recorder["env"].actions) == 0)
     episodes, told = read(tmp_path / "episodes.csv"), read(tmp_path / "optimiser.csv")
     assert len(told) == len(episodes)  # H = 1
@@ -377,26 +379,26 @@ def test_actor_burn_in_trains_only_the_critics_first(tmp_path):
     trainer = Trainer(tiny(agent="td3", optimiser="cmaes", steps=240, eval_every=120, checkpoint_every=120,
                            rl={"actor_burnin_steps": 120, "learning_starts": 20}), tmp_path, show_progress=False)
     snapshots = []
-    original = Trainer.evaluate
+    original = Evaluator.evaluate
 
     def evaluate(self):
         snapshots.append((torch.nn.utils.parameters_to_vector(self.model.actor.parameters()).clone(),
                           torch.nn.utils.parameters_to_vector(self.model.critic.parameters()).clone()))
         return original(self)
 
-    Trainer.evaluate = evaluate
+    Evaluator.evaluate = evaluate
     try:
         trainer.run()
     finally:
-        Trainer.evaluate = original
+        Evaluator.evaluate = original
     (actor_0, critic_0), (actor_1, _) = snapshots[0], snapshots[-1]
     fresh = Trainer(tiny(agent="td3", optimiser="cmaes", steps=1, rl={"learning_starts": 20}), tmp_path / "f",
                     show_progress=False)
     fresh.run_dir.create()
     fresh._fresh()
     fresh._make_model()
-    initial_actor = torch.nn.utils.parameters_to_vector(fresh.model.actor.parameters())
-    initial_critic = torch.nn.utils.parameters_to_vector(fresh.model.critic.parameters())
+    initial_actor = torch.nn.utils.parameters_to_vector(fresh.state.model.actor.parameters())
+    initial_critic = torch.nn.utils.parameters_to_vector(fresh.state.model.critic.parameters())
     assert torch.equal(actor_0, initial_actor)  # frozen through the burn-in
     assert not torch.equal(critic_0, initial_critic)  # while the critics learnt
     assert not torch.equal(actor_1, actor_0)  # and the actor learns after it
@@ -469,14 +471,14 @@ def test_parallel_envs_same_seed_same_metrics(tmp_path):
 def test_policy_mean_fitness_scores_theta_on_the_policys_mean_not_the_training_episodes(tmp_path, monkeypatch):
     from arrl.envs import episodes as episodes_module
     from arrl.envs.episodes import run_episode
-    from arrl.learning import trainer as trainer_module
+    from arrl.learning.callbacks import FITNESS_SEED_OFFSET
 
     scored = []  # (theta', the model's mean policy, seed, episode) of every fitness episode
 
     def recording(env, policy=None, seed=None, *args, **kwargs):
         episode = run_episode(env, policy, seed, *args, **kwargs)
         if policy is not None and getattr(policy, "model", None) is not None and seed is not None \
-                and seed >= trainer_module.FITNESS_SEED_OFFSET:
+                and seed >= FITNESS_SEED_OFFSET:
             scored.append((env.unwrapped.theta.copy(), policy, seed, episode))
         return episode
 
@@ -512,7 +514,7 @@ def test_policy_mean_fitness_needs_an_agent_and_an_optimiser():
 
 def _stopped_after_checkpoints(config, out, monkeypatch, checkpoints: int = 2) -> None:
     """Run until the given number of checkpoints is written, then stop as Ctrl-C would."""
-    original, calls = Trainer.checkpoint, []
+    original, calls = Checkpointer.save, []
 
     def checkpoint_then_stop(self):
         path = original(self)
@@ -521,10 +523,10 @@ def _stopped_after_checkpoints(config, out, monkeypatch, checkpoints: int = 2) -
             raise KeyboardInterrupt
         return path
 
-    monkeypatch.setattr(Trainer, "checkpoint", checkpoint_then_stop)
+    monkeypatch.setattr(Checkpointer, "save", checkpoint_then_stop)
     with pytest.raises(KeyboardInterrupt):
         Trainer(config, out, show_progress=False).run()
-    monkeypatch.setattr(Trainer, "checkpoint", original)
+    monkeypatch.setattr(Checkpointer, "save", original)
 
 
 @pytest.mark.parametrize("stop_at", [3, 4])  # in the warm start; right after it, before any RL step
@@ -590,18 +592,18 @@ def _scalars(tb: Path) -> dict:
 def test_resume_purges_the_tensorboard_events_past_the_checkpoint(tmp_path, monkeypatch):
     config = tiny(agent="none", optimiser="cmaes", steps=360, eval_every=120, checkpoint_every=120)
     Trainer(config, tmp_path / "straight", show_progress=False).run()
-    original, calls = Trainer.checkpoint, []
+    original, calls = Checkpointer.save, []
 
     def stop_instead_of_the_third_checkpoint(self):  # a run killed with events past its last checkpoint
-        calls.append(self.counters.env_steps)
+        calls.append(self.state.counters.env_steps)
         if len(calls) == 3:
             raise KeyboardInterrupt
         return original(self)
 
-    monkeypatch.setattr(Trainer, "checkpoint", stop_instead_of_the_third_checkpoint)
+    monkeypatch.setattr(Checkpointer, "save", stop_instead_of_the_third_checkpoint)
     with pytest.raises(KeyboardInterrupt):
         Trainer(config, tmp_path / "killed", show_progress=False).run()
-    monkeypatch.setattr(Trainer, "checkpoint", original)
+    monkeypatch.setattr(Checkpointer, "save", original)
     stopped = _scalars(tmp_path / "killed" / "tb")
     latest = (tmp_path / "killed" / "checkpoints" / "latest").read_text().strip()
     checkpoint_step = int(latest.split("-")[1])

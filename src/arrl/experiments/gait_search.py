@@ -87,7 +87,8 @@ def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), run_dir: str 
                     show_progress: bool = False) -> dict:
     """Search theta' into ``run_dir`` (None: a temporary folder, removed after), check the best
     candidates on every reset, and report the chosen one's figures."""
-    from arrl.learning.trainer import SWEEP_FIGURES, Trainer  # torch: only once a search runs
+    from arrl.learning.evaluation import SWEEP_FIGURES  # torch: only once a search runs
+    from arrl.learning.trainer import Trainer
 
     folder_context = tempfile.TemporaryDirectory(prefix="arrl-gait-search-") if run_dir is None else nullcontext(run_dir)
     with folder_context as folder:
@@ -95,7 +96,7 @@ def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), run_dir: str 
         trainer.run()
     history = [{"theta": theta_dict(told["theta"]), "fitness": told["fitness"],
                 "mean_return": float(np.mean(told["returns"])), "mean_distance": float(np.mean(told["distances"])),
-                "falls": int(sum(told["fell"]))} for told in trainer.bb_tells]
+                "falls": int(sum(told["fell"]))} for told in trainer.state.bb_tells]
     record = trainer.finalists
     finalists, chosen = record["finalists"], record["chosen"]
     rollout = run_rollout(RolloutConfig(gait=config.gait, theta=tuple(finalists[chosen]["theta"].values()),
