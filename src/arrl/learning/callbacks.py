@@ -21,7 +21,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -233,13 +233,9 @@ class CheckpointCallback(BaseCallback):
         return False
 
     def _on_rollout_start(self) -> None:
-        if not self._due():
-            return
-        if self.clock is None:
-            self.checkpointer.save()
-            return
-        with self.clock.paused():
-            self.checkpointer.save()
+        if self._due():
+            with self.clock.paused() if self.clock is not None else nullcontext():
+                self.checkpointer.save()
 
     def _on_step(self) -> bool:
         return True

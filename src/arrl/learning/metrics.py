@@ -60,7 +60,8 @@ class RunMetrics:
         return self.episodes, self.evals, self.optimiser  # METRIC_LOGS' order
 
     def episode(self, end: dict, step: int, phase: str) -> None:
-        """One finished training episode (an ``episode_end`` record); its number is its row's."""
+        """One finished training episode (an ``episode_end`` record). Its number is its row's: every
+        finished training episode gets one row and one booking, so it is the scheduler's count too."""
         self.episodes.append({"episode": self.episodes.rows, "step": step, "phase": phase, "return": end["return"],
                               "length": end["length"], "terminated": int(end["terminated"]),
                               "distance": end["distance"], **theta_columns(end["theta"])})
