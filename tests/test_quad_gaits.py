@@ -9,7 +9,7 @@ import pytest
 
 from arrl import limits
 from arrl.controllers.mpc.gait import GAITS, STAND, TROT, Gait, gait_named
-from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
+from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfig
 from arrl.experiments.trot import TrotConfig, run_trot, speed_envelope
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
@@ -19,7 +19,7 @@ def test_the_set_is_cheetah_softwares_in_tenths_of_the_cycle():
     # ConvexMPCLocomotion.cpp: (offsets, durations) in segments of a 10-segment cycle, legs FR, FL, HR, HL
     expected = {"trot": ((0, 5, 5, 0), 5), "flying_trot": ((0, 5, 5, 0), 4), "bound": ((5, 5, 0, 0), 4),
                 "pronk": ((0, 0, 0, 0), 4), "pace": ((5, 0, 5, 0), 5), "gallop": ((0, 2, 7, 9), 4),
-                "walk": ((0, 3, 5, 8), 5)}
+                "walk": ((0, 3, 5, 8), 5), "fast_trot": ((0, 5, 5, 0), 5)}  # the trot at a shorter cycle
     assert set(GAITS) == set(expected) == set(limits.QUAD_GAIT_VX)
     for name, (offsets, duration) in expected.items():
         assert GAITS[name].offsets == tuple(o / 10 for o in offsets) and GAITS[name].duty == duration / 10
@@ -141,3 +141,39 @@ def test_a_stop_settles_under_a_noisy_gyro(profile):
     # the gyro's noise alone keeps |yaw rate| above the 0.1 rad/s test sample by sample
     assert np.std(rates[-20:]) > 0.05
     assert mpc.settled and robot.sim.time - start < 1.5
+
+
+def test_a_gaits_own_settings_apply_to_it_alone_and_keep_the_mpc_clock():
+    config = LocomotionConfig(gait_settings={"fast_trot": {"swing_height": 0.12, "mpc": {"f_max": 130.0}}})
+    assert config.for_gait("trot") is config and config.for_gait("stand") is config
+    fast = config.for_gait("fast_trot")
+    assert (fast.swing_height, fast.mpc.f_max, fast.mpc.mu) == (0.12, 130.0, config.mpc.mu)
+    assert fast.ticks_per_mpc == config.ticks_per_mpc and fast.gait_settings == {}
+    for settings, message in (({"canter": {}}, "unknown gait 'canter'"),
+                              ({"fast_trot": {"ticks_per_mpc": 10}}, "ticks_per_mpc cannot change"),
+                              ({"fast_trot": {"swing_hieght": 0.1}}, "swing_hieght"),
+                              ({"fast_trot": {"mpc": {"horizon": 0}}}, "horizon must be >= 1")):
+        with pytest.raises(ValueError, match=message):
+            LocomotionConfig(gait_settings=settings)
+
+
+def test_the_controller_runs_each_gait_with_its_settings():
+    mpc = _controller()
+    mpc.set_command(1.0, 0.0, 0.0)
+    mpc.step(mpc.robot.ticks(1.0))
+    trot_mpc = mpc.mpc
+    mpc.set_gait("fast_trot")
+    mpc.step(500)
+    assert mpc.gait.name == "fast_trot" and mpc.config.swing_height == mpc._robot_config.for_gait("fast_trot").swing_height
+    assert mpc.mpc is not trot_mpc and mpc.mpc.config == mpc.config.mpc  # its own weights
+    mpc.set_gait("trot")
+    mpc.step(500)
+    assert mpc.gait.name == "trot" and mpc.mpc is trot_mpc and mpc.config is mpc._robot_config
+
+
+def test_the_fast_trot_holds_three_metres_a_second_for_ten_seconds():
+    """The top speed (docs/limits.md): 3.0 m/s on the nominal robot for 10 s, tracked within 10 %."""
+    result = run_trot(TrotConfig(gait="fast_trot", vx=3.0, seconds=10.0, seed=0))
+    assert not result["fell"] and result["trot_seconds"] == pytest.approx(10.0)
+    assert result["mean_velocity_body"][0] == pytest.approx(3.0, rel=0.1)
+    assert result["stick_contact_fraction"] == 0.0

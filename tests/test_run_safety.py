@@ -384,3 +384,27 @@ def test_a_damaged_metric_csv_is_named(tmp_path, monkeypatch):
     (out / "evals.csv").write_bytes(b"\xff\xfe\x00garbage\n")
     with pytest.raises(RunError, match="evals.csv"):
         _resume(out)
+
+
+def test_a_checkpoint_pickled_before_its_modules_moved_still_loads(tmp_path):
+    """Run folders from before ``arrl.robot`` became ``arrl.model`` and the profiles and SimRobot
+    moved to ``arrl.sim`` resume: their pickles name the old modules (rundir.MOVED_MODULES)."""
+    import pickle
+
+    import numpy as np
+
+    from arrl.learning.rundir import load_pickle, loads
+    from arrl.robots import DEFAULT_PARAMS
+    from arrl.sim.profiles import get_profile
+
+    draw = get_profile("real_robot").draw(np.random.default_rng(0), 13)
+    old = pickle.dumps({"params": DEFAULT_PARAMS, "draw": draw}, protocol=0)
+    for new_name, old_name in ((b"arrl.model.params", b"arrl.robot.params"),
+                               (b"arrl.sim.profiles.profile", b"arrl.robots.profiles")):
+        assert new_name in old
+        old = old.replace(new_name, old_name)
+    with pytest.raises(ModuleNotFoundError):
+        pickle.loads(old)
+    (tmp_path / "trainer.pkl").write_bytes(old)
+    for loaded in (loads(old), load_pickle(tmp_path / "trainer.pkl")):
+        assert loaded["params"] == DEFAULT_PARAMS and loaded["draw"] == draw

@@ -87,8 +87,9 @@ def run_gait_search(config: GaitSearchConfig = GaitSearchConfig(), run_dir: str 
                     show_progress: bool = False) -> dict:
     """Search theta' into ``run_dir`` (None: a temporary folder, removed after), check the best
     candidates on every reset, and report the chosen one's figures."""
-    from arrl.learning.evaluation import SWEEP_FIGURES  # torch: only once a search runs
-    from arrl.learning.trainer import Trainer
+    # torch and SB3: loaded only once a search runs, not by `arrl gait-search --help`
+    from arrl.learning.evaluation import SWEEP_FIGURES  # torch: see above
+    from arrl.learning.trainer import Trainer  # torch: see above
 
     folder_context = tempfile.TemporaryDirectory(prefix="arrl-gait-search-") if run_dir is None else nullcontext(run_dir)
     with folder_context as folder:

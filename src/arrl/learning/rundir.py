@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import os
 import pickle
@@ -247,11 +248,31 @@ def checkpoint_problem(folder: Path) -> str | None:
     return None
 
 
+# modules that moved since a run folder may have been written, (old prefix, new prefix), most
+# specific first: a checkpoint made before a move still unpickles
+MOVED_MODULES = (("arrl.robot.model", "arrl.model.builder"), ("arrl.robot.", "arrl.model."),
+                 ("arrl.robots.profiles", "arrl.sim.profiles"), ("arrl.robots.sim_robot", "arrl.sim.sim_robot"))
+
+
+class _Unpickler(pickle.Unpickler):
+    def find_class(self, module: str, name: str):
+        for old, new in MOVED_MODULES:
+            if module == old or module.startswith(old if old.endswith(".") else old + "."):
+                module = new + module[len(old):]
+                break
+        return super().find_class(module, name)
+
+
+def loads(data: bytes):
+    """``pickle.loads`` that reads what a run wrote before a module moved (:data:`MOVED_MODULES`)."""
+    return _Unpickler(io.BytesIO(data)).load()
+
+
 def load_pickle(path: Path):
     """A pickle the run wrote; a damaged one is a :class:`RunError` naming the file."""
     try:
         with open(path, "rb") as f:
-            return pickle.load(f)
+            return _Unpickler(f).load()
     except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError, ValueError, TypeError) as error:
         raise RunError(f"{path} cannot be read ({type(error).__name__}: {error})") from None
 

@@ -19,6 +19,8 @@ import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
+from arrl.learning import rundir
+
 
 class EpisodeMonitor(gym.Wrapper):
     """Reports each finished episode in the last step's ``info["episode_end"]``: return, length,
@@ -81,7 +83,7 @@ class EpisodeMonitor(gym.Wrapper):
         return pickle.dumps(self)
 
     def restore(self, blob: bytes) -> None:
-        self.__dict__.update(pickle.loads(blob).__dict__)
+        self.__dict__.update(rundir.loads(blob).__dict__)
 
 
 def _die_with_parent() -> None:
