@@ -9,8 +9,8 @@ from arrl.robots.mini_cheetah.params import PARAMS
 
 # The fast trot's own MPC weights and swing (LocomotionConfig.gait_settings): found by nevergrad's
 # NGOpt over these twelve values, each candidate scored by how long it trots 10 s at 3.0 and at
-# 3.7 m/s on the nominal robot (seed 0) and how closely it tracks; kept where seeds 0-2 all hold
-# both speeds (README.md here says how, docs/results/gaits.md what it measures).
+# 3.7 m/s on the nominal robot (seed 0) and how closely it tracks (README.md here says how,
+# docs/results/gaits.md what it measures: 0.25-3.5 m/s).
 FAST_TROT = {
     "swing_height": 0.125, "capture_gain": 0.91, "max_acceleration": 2.67, "body_height": 0.300,
     "max_position_lag": 0.066, "swing_kp": (25.0, 25.0, 25.0),
