@@ -89,6 +89,7 @@ CASES = [
     ("trot", "--push", "1e6"),
     ("trot", "--push", "-1"),
     ("trot", "--seconds", "1e9"),
+    ("trot", "--profile", "moon"),
     ("trot", "--seconds", "inf"),
     ("trot", "--video", "{root}/no-such-dir/x.mp4"),
     ("trot", "--video", "{root}/x.avi"),
@@ -264,7 +265,7 @@ def test_options_name_themselves(files, capsys):
 
 
 def test_limits_are_stated_in_help(capsys):
-    for command, option, limit in (("trot", "--vx", "[-1, 2] m/s"), ("trot", "--push", "[0, 10] N s"),
+    for command, option, limit in (("trot", "--vx", "[-1, 3.5] m/s"), ("trot", "--push", "[0, 10] N s"),
                                    ("stand", "--seconds", "[0.01, 600] s"), ("render", "--width", "[16, 4096] px"),
                                    ("deploy", "--seconds", "[0.02, 600] s"), ("deploy", "--seed", "[0, 4294967295]"),
                                    ("deployment-table", "--episodes", "[1, 10000]"),

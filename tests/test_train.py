@@ -652,12 +652,12 @@ def test_record_video_lasts_the_seconds_asked_for(tmp_path):
 
 def test_train_and_report_films_the_best_policy(tmp_path, monkeypatch):
     from arrl.controllers.base_controller import THETA_NAMES
-    from arrl.experiments import policy as policy_module
+    from arrl.experiments import training
     from arrl.experiments.training import train_and_report
 
     loaded = []
-    load_best = policy_module.load_best
-    monkeypatch.setattr(policy_module, "load_best", lambda *a, **k: loaded.append(load_best(*a, **k)) or loaded[-1])
+    load_best = training.load_best
+    monkeypatch.setattr(training, "load_best", lambda *a, **k: loaded.append(load_best(*a, **k)) or loaded[-1])
     run = tmp_path / "run"
     summary = train_and_report(tiny(agent="td3", optimiser="cmaes", steps=80, eval_every=40, checkpoint_every=40,
                                     video_seconds=0.4, env_kwargs={"max_steps": 20}, rl={"learning_starts": 20}),

@@ -140,3 +140,14 @@ def test_trot_cli_rejects_bad_arguments(capsys, argv):
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("arrl: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_the_trot_runs_on_a_profiled_robot():
+    """``--profile``: the MPC reads the profiled robot's sensors and commands through its gains; the
+    heavy, soft robot of heavy_soft trots lower than the nominal one, at the same speed."""
+    nominal = run_trot(TrotConfig(vx=0.5, seconds=4.0, seed=0, transient=1.0))
+    heavy = run_trot(TrotConfig(vx=0.5, seconds=4.0, seed=0, transient=1.0, profile="heavy_soft"))
+    assert not heavy["fell"] and heavy["mean_velocity_body"][0] == pytest.approx(0.5, rel=0.1)
+    assert heavy["mean_height"] < nominal["mean_height"] - 0.005
+    with pytest.raises(ValueError, match="unknown reality-gap profile 'moon'"):
+        TrotConfig(profile="moon")

@@ -28,6 +28,8 @@ def register(subparsers) -> None:
                    help=with_limit("draws the initial joint perturbation and heading", limits.SEED))
     p.add_argument("--push", type=bounded(limits.PUSH), default=0.0, metavar="NS",
                    help=with_limit("lateral impulse on the torso (over 0.1 s) in the middle of the trot", limits.PUSH))
+    p.add_argument("--profile", default="nominal",
+                   help="reality-gap profile of the robot (nominal, randomised:R, low_friction, ...; drawn from --seed)")
     p.add_argument("--video", help="MP4 file to record (headless)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_trot)
@@ -93,7 +95,7 @@ def cmd_trot(args) -> int:
     transient = min(2.0, args.seconds / 2)
     config = TrotConfig(gait=args.gait, robot=robot_or_default(args), gait_changes=tuple(args.gait_change), vx=args.vx, vy=args.vy,
                         yaw_rate=args.yaw_rate, seconds=args.seconds, seed=args.seed, push=args.push, video=video, transient=transient,
-                        recovery_window=min(2.0, args.seconds / 2))
+                        recovery_window=min(2.0, args.seconds / 2), profile=args.profile)
     result = run_trot(config)
     result.pop("config")
     emit(result, args.json, title=f"{args.gait} at ({args.vx}, {args.vy}) m/s, {args.yaw_rate} rad/s")

@@ -21,6 +21,8 @@ from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion, LocomotionConfi
 from arrl.controllers.mpc.srb import euler_zyx
 from arrl.sim.render import FrameClock, Renderer, VideoWriter
 from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
+from arrl.sim.profiles import get_profile
+from arrl.sim.sim_robot import SimRobot
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
 from arrl.controllers.mpc.gait import gait_named
@@ -49,6 +51,10 @@ class TrotConfig:
     push_duration: float = 0.1  # s over which the push is spread
     recovery_window: float = 2.0  # s at the end in which a pushed run must be back on track
     controller: LocomotionConfig | None = None  # None: the robot's
+    # reality-gap profile the robot trots on (nominal, randomised:R, a fixed one of
+    # arrl/sim/profiles.toml): the MPC reads its sensors and commands through its gains and latency;
+    # the figures are the true state's
+    profile: str = "nominal"
     video: str | None = None  # MP4 path; None: no video
     video_fps: int = 30
 
@@ -67,6 +73,7 @@ class TrotConfig:
             raise ValueError(f"transient ({self.transient} s) must be shorter than seconds ({self.seconds} s)")
         if self.perturbation < 0 or self.push < 0 or not self.push_duration > 0:
             raise ValueError("perturbation and push must be >= 0, push_duration > 0")
+        get_profile(self.profile)  # an unknown name fails here, with the valid ones listed
         robot = get_robot(self.robot)
         robot.gait_limit(self.gait).check(f"vx of the {self.gait} on the {robot.name}", self.vx)
         for name, limit in (("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE), ("push", limits.PUSH),
@@ -83,10 +90,16 @@ def _start(sim: Simulator, config: TrotConfig) -> None:
 
 
 def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) -> dict:
-    """Stand, trot at the command for ``seconds``, and measure it."""
-    sim = sim or Simulator(robot_params(config.robot))
+    """Stand, trot at the command for ``seconds``, and measure it (on ``config.profile``'s robot,
+    drawn from the seed, unless a simulator is given)."""
+    if sim is not None or config.profile == "nominal":  # a given simulator runs as it is
+        sim = robot = sim or Simulator(robot_params(config.robot))
+    else:
+        robot = SimRobot(robot_params(config.robot), profile=config.profile)
+        robot.new_episode(np.random.default_rng([config.seed, 1]))  # this run's robot, a stream of its own
+        sim = robot.sim
     _start(sim, config)
-    controller = ConvexMPCLocomotion(sim, config.controller, config.gait)
+    controller = ConvexMPCLocomotion(robot, config.controller, config.gait)
     chunk = sim.ticks(SAMPLE_SECONDS)
     wall = 0.0
 
