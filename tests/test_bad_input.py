@@ -265,7 +265,7 @@ def test_options_name_themselves(files, capsys):
 
 
 def test_limits_are_stated_in_help(capsys):
-    for command, option, limit in (("trot", "--vx", "[-1, 3.5] m/s"), ("trot", "--push", "[0, 10] N s"),
+    for command, option, limit in (("trot", "--vx", "[-1, 3.7] m/s"), ("trot", "--push", "[0, 10] N s"),
                                    ("stand", "--seconds", "[0.01, 600] s"), ("render", "--width", "[16, 4096] px"),
                                    ("deploy", "--seconds", "[0.02, 600] s"), ("deploy", "--seed", "[0, 4294967295]"),
                                    ("deployment-table", "--episodes", "[1, 10000]"),

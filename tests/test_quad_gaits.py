@@ -171,9 +171,11 @@ def test_the_controller_runs_each_gait_with_its_settings():
     assert mpc.gait.name == "trot" and mpc.mpc is trot_mpc and mpc.config is mpc._robot_config
 
 
-def test_the_fast_trot_holds_three_metres_a_second_for_ten_seconds():
-    """The top speed (docs/limits.md): 3.0 m/s on the nominal robot for 10 s, tracked within 10 %."""
-    result = run_trot(TrotConfig(gait="fast_trot", vx=3.0, seconds=10.0, seed=0))
+@pytest.mark.parametrize("vx", [3.0, 3.7])
+def test_the_fast_trot_holds_its_top_speed_for_ten_seconds(vx):
+    """The top speed (docs/limits.md): 3.0 m/s and the hardware's 3.7 m/s on the nominal robot for
+    10 s, tracked within 10 %."""
+    result = run_trot(TrotConfig(gait="fast_trot", vx=vx, seconds=10.0, seed=0))
     assert not result["fell"] and result["trot_seconds"] == pytest.approx(10.0)
-    assert result["mean_velocity_body"][0] == pytest.approx(3.0, rel=0.1)
+    assert result["mean_velocity_body"][0] == pytest.approx(vx, rel=0.1)
     assert result["stick_contact_fraction"] == 0.0

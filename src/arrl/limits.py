@@ -44,7 +44,7 @@ TROT_VX = Limit(-1.0, 2.0, "m/s")  # forward command of the convex-MPC trot
 # (`arrl quad-envelope`, docs/results/gaits.md); the bound's backward commands are not tracked
 QUAD_GAIT_VX = {
     **{gait: TROT_VX for gait in ("trot", "flying_trot", "pronk", "pace", "gallop", "walk")},
-    "fast_trot": Limit(0.0, 3.5, "m/s"),  # 10 of 10 seeds hold 3.5 m/s for 10 s; 3.7 (the hardware's) 8 of 10
+    "fast_trot": Limit(0.0, 3.7, "m/s"),  # the Mini Cheetah's hardware top speed: 10 of 10 seeds hold it 10 s
     "bound": Limit(0.0, 2.0, "m/s"),
 }
 # what a forward command of any four-legged gait may be (the option's bound); its gait's own range

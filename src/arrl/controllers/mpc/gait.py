@@ -69,7 +69,7 @@ GAITS: dict[str, Gait] = {g.name: g for g in (
     Gait("gallop", offsets=(0.0, 0.2, 0.7, 0.9), duty=0.4),  # rotary: FR, FL, then HR, HL
     Gait("walk", offsets=(0.0, 0.3, 0.5, 0.8), duty=0.5),  # one foot after another
     # the trot at an 8-period cycle (0.21 s at 26 ms): shorter strides at top speed; a robot tunes
-    # its MPC weights and swing for it in LocomotionConfig.gait_settings (the Mini Cheetah: 3.5 m/s)
+    # its MPC weights and swing for it in LocomotionConfig.gait_settings (the Mini Cheetah: 3.7 m/s)
     Gait("fast_trot", offsets=(0.0, 0.5, 0.5, 0.0), duty=0.5, period_steps=8),
 )}
 
