@@ -201,6 +201,9 @@ CASES = [
     ("demo", "--video", "{root}/x.avi"),
     ("demo", "--policy", "{run}", "--params", "{missing}"),
     ("demo", "--seed", "-3"),
+    ("demo", "--gait-change", "9:bound"),
+    ("demo", "--trot-on-gait", "hop"),
+    ("demo", "--gait-change", "1:hop"),
 ]
 
 

@@ -26,6 +26,18 @@ def test_demo_completes_every_phase_on_every_seed(seeds):
         assert result["phases"]["walk"]["seconds"] == pytest.approx(20.0) or not result["success"]
 
 
+def test_the_demo_moves_in_the_gaits_it_is_given():
+    """Trot, then bound (a change in motion), stop through the gallop, up, walk, down, gallop away."""
+    result = run_demo(DemoConfig(seed=0, walk_seconds=2.0, gait_changes=((1.2, "bound"),), trot_on_gait="gallop"))
+    assert result["success"], {name: phase["success"] for name, phase in result["phases"].items()}
+    assert result["phases"]["trot"]["gaits"] == ["trot", "bound"] and result["phases"]["trot"]["distance"] >= 1.0
+    assert result["phases"]["trot_on"]["gaits"] == ["gallop"] and result["phases"]["trot_on"]["distance"] > 0.8
+    with pytest.raises(ValueError, match="outside the first trot"):
+        DemoConfig(gait_changes=((9.0, "bound"),))
+    with pytest.raises(ValueError, match="unknown gait 'hop'"):
+        DemoConfig(trot_on_gait="hop")
+
+
 def test_demo_writes_its_timeline_figure(tmp_path):
     figure = tmp_path / "timeline.png"
     result = run_demo(DemoConfig(seed=0, walk_seconds=2.0), figure=figure)

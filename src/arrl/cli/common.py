@@ -11,6 +11,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from arrl.controllers.mpc.gait import GAITS
 from arrl.limits import Limit
 from arrl import limits
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
@@ -190,3 +191,15 @@ def progressive_config(args):
             raise CliError("--start-delay and --back-off apply to progressive deployment only; add --progressive")
         return None
     return ProgressiveConfig(**given)
+
+
+def gait_change(text: str) -> tuple[float, str]:
+    """An option's ``T:GAIT``: a change to GAIT (a four-legged gait) T s after the trot starts."""
+    t, sep, gait = text.partition(":")
+    try:
+        seconds = float(t)
+    except ValueError:
+        seconds = math.nan
+    if not sep or not math.isfinite(seconds) or seconds < 0 or gait not in GAITS:
+        raise argparse.ArgumentTypeError(f"{text!r} is not T:GAIT with T >= 0 s and GAIT one of {', '.join(GAITS)}")
+    return seconds, gait

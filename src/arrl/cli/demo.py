@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from arrl import limits
-from arrl.cli.common import bounded, emit, with_limit, writable_path
+from arrl.cli.common import bounded, emit, gait_change, with_limit, writable_path
+from arrl.controllers.mpc.gait import GAITS
 from arrl.experiments.demo import DemoConfig, run_demo
 
 
@@ -18,6 +19,11 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("seed", limits.SEED))
     p.add_argument("--walk-seconds", type=bounded(limits.SIM_SECONDS), default=20.0,
                    help=with_limit("bipedal walking at most", limits.SIM_SECONDS))
+    p.add_argument("--gait", choices=tuple(GAITS), default="trot", help="the first trot's gait on four legs")
+    p.add_argument("--gait-change", action="append", default=[], metavar="T:GAIT", type=gait_change,
+                   help="change the first trot to GAIT T s after it starts, at its first safe phase (repeatable)")
+    p.add_argument("--trot-on-gait", choices=tuple(GAITS), default="trot",
+                   help="the gait it moves off in, back on four legs (e.g. gallop)")
     p.add_argument("--video", help="MP4 of the whole run")
     p.add_argument("--figure", help="timeline PNG (mode, height, pitch, x)")
     p.add_argument("--json", action="store_true")
@@ -30,7 +36,9 @@ def cmd_demo(args) -> int:
 
     import sys
 
-    result = run_demo(DemoConfig(seed=args.seed, robot=args.robot, walk_seconds=args.walk_seconds), policy_run=args.policy,
+    config = DemoConfig(seed=args.seed, robot=args.robot, walk_seconds=args.walk_seconds, gait=args.gait,
+                        gait_changes=tuple(args.gait_change), trot_on_gait=args.trot_on_gait)
+    result = run_demo(config, policy_run=args.policy,
                       params_file=args.params, video=video, figure=figure,
                       log=lambda line: print(f"demo: {line}", file=sys.stderr, flush=True))
     emit(result, args.json, title="multi-modal demo")

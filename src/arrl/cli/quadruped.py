@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from arrl import limits
-from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
+from arrl.cli.common import bounded, emit, gait_change, robot_or_default, with_limit, writable_path
 from arrl.controllers.mpc.gait import GAITS
 from arrl.experiments.trot import run_trot, speed_envelope, TrotConfig
 
@@ -14,7 +14,7 @@ def register(subparsers) -> None:
         description="Exit code 1 when the simulation goes unstable; 2 for a command beyond its limits.")
     p.add_argument("--gait", choices=tuple(GAITS), default="trot",
                    help="the moving gait (Cheetah-Software's offset/duration set; docs/limits.md gives each one's speeds)")
-    p.add_argument("--gait-change", action="append", default=[], metavar="T:GAIT", type=_gait_change,
+    p.add_argument("--gait-change", action="append", default=[], metavar="T:GAIT", type=gait_change,
                    help="change to GAIT T s after the command starts, at its first safe phase (repeatable)")
     p.add_argument("--vx", type=bounded(limits.QUAD_VX), default=0.5,
                    help=with_limit("forward command; each gait's own range in docs/limits.md", limits.QUAD_VX))
@@ -73,20 +73,6 @@ def cmd_envelope(args) -> int:
                             robot=robot_or_default(args))
     emit(result, args.json, title=f"{args.gait}: speed envelope")
     return 0
-
-
-def _gait_change(text: str) -> tuple[float, str]:
-    import argparse
-    import math
-
-    t, sep, gait = text.partition(":")
-    try:
-        seconds = float(t)
-    except ValueError:
-        seconds = math.nan
-    if not sep or not math.isfinite(seconds) or seconds < 0 or gait not in GAITS:
-        raise argparse.ArgumentTypeError(f"{text!r} is not T:GAIT with T >= 0 s and GAIT one of {', '.join(GAITS)}")
-    return seconds, gait
 
 
 def cmd_trot(args) -> int:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arrl.controllers.mpc.gait import gait_named
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
 from arrl.robots import DEFAULT_ROBOT, check_robot, get_robot
 from arrl.sim.stance import settle_in_stance
@@ -40,6 +41,10 @@ class DemoConfig:
     walk_seconds: float = 20.0  # s of bipedal walking at most (the episode length)
     stop_seconds: float = 2.0  # s of graceful stop: gait, residual and PD terms fade out (paper section III-E)
     trot_on_seconds: float = 3.0  # s of trotting after standing back on four legs
+    gait: str = "trot"  # the first trot's gait (arrl.controllers.mpc.gait.GAITS)
+    # (s after the first trot starts, gait): its changes of gait in motion, each at its first safe phase
+    gait_changes: tuple[tuple[float, str], ...] = ()
+    trot_on_gait: str = "trot"  # the gait it moves off in on four legs again
     perturbation: float = 0.03  # rad, initial joint perturbation
     sample_seconds: float = 0.02  # timeline resolution
 
@@ -48,6 +53,12 @@ class DemoConfig:
                      "stop_seconds", "trot_on_seconds", "sample_seconds"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        object.__setattr__(self, "gait_changes", tuple((float(t), str(g)) for t, g in self.gait_changes))
+        for gait in (self.gait, self.trot_on_gait, *(g for _, g in self.gait_changes)):
+            gait_named(gait)
+        for t, _ in self.gait_changes:
+            if not 0 <= t < self.trot_timeout:
+                raise ValueError(f"a gait change at {t} s lies outside the first trot's [0, {self.trot_timeout}) s")
 
 
 def load_walker(policy_run: str | Path | None = None, params_file: str | Path | None = None, robot: str | None = None):
@@ -107,12 +118,14 @@ def demo_modes(config: DemoConfig, walker, policy=None, env_config=None) -> list
 
         walk = {"pitch_limit": env_config.pitch_limit, "min_height": env_config.min_height, "reward": reward}
     return [
-        Trot("trot", config.trot_speed, config.trot_distance, config.trot_timeout, config.sample_seconds),
+        Trot("trot", config.trot_speed, config.trot_distance, config.trot_timeout, config.sample_seconds,
+             gait=config.gait, gait_changes=config.gait_changes),
         StopTrot("stop", config.stop_timeout, config.sample_seconds),
         StandUp("to_biped"),
         Walk(walker, policy, "walk", config.walk_seconds, **walk),
         Kneel("to_quad", policy),
-        Trot("trot_on", config.trot_speed, None, config.trot_on_seconds, config.sample_seconds, after="to_quad"),
+        Trot("trot_on", config.trot_speed, None, config.trot_on_seconds, config.sample_seconds, after="to_quad",
+             gait=config.trot_on_gait),
     ]
 
 
@@ -159,8 +172,9 @@ def plot_timeline(timeline: np.ndarray, phases: dict, path: str | Path) -> Path:
         mask = mode == i
         if mask.any():
             ok = phases.get(name, {}).get("success")
+            gaits = phases.get(name, {}).get("gaits")  # a mode on four legs: the gaits it moved in
             axes[0].fill_between(t, 0, 1, where=mask, color=colors[i], step="mid",
-                                 label=f"{name} {'ok' if ok else 'FAILED'}")
+                                 label=f"{name}{' (' + ' > '.join(gaits) + ')' if gaits else ''} {'ok' if ok else 'FAILED'}")
     axes[0].set_yticks([])
     axes[0].legend(ncol=3, fontsize=7, loc="upper left", bbox_to_anchor=(0, 1.9))
     for ax, series, label in zip(axes[1:], (height, pitch, x), ("torso height (m)", "pitch, nose-up (rad)", "x (m)")):

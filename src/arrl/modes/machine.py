@@ -59,6 +59,8 @@ class Trot:
     chunk_s: float = 0.02  # s between samples
     after: str | None = None  # a mode whose success this one's needs too (trotting on needs four legs)
     gait: str = "trot"
+    # (s after the mode starts, gait): changes of gait in motion, each at its first safe phase
+    gait_changes: tuple[tuple[float, str], ...] = ()
 
     def run(self, robot: Robot, context: dict, sample: Sample) -> dict:
         mpc = context["mpc"] = ConvexMPCLocomotion(robot, gait=self.gait)
@@ -66,17 +68,22 @@ class Trot:
         chunk = _ticks(robot, self.chunk_s)
         state = _estimate(robot)
         start, x0, fell = state.time, float(state.base_pos[0]), False
+        pending, gaits = sorted(self.gait_changes), [self.gait]
         while state.time - start < self.seconds and (self.distance is None or state.base_pos[0] - x0 < self.distance):
+            if pending and state.time - start >= pending[0][0]:
+                mpc.set_gait(pending.pop(0)[1])
             mpc.step(chunk)
             sample()
+            if mpc.gait.name not in ("stand", gaits[-1]):
+                gaits.append(mpc.gait.name)
             state = _estimate(robot)
             fell |= state.fallen
         moved = float(state.base_pos[0]) - x0
         if self.distance is None:
             before = context["results"].get(self.after, {}).get("success", True) if self.after else True
-            return {"success": bool(not fell and before), "distance": moved}
+            return {"success": bool(not fell and before), "distance": moved, "gaits": gaits}
         return {"success": bool(moved >= self.distance and not state.fallen), "distance": moved,
-                "seconds": state.time - start}
+                "seconds": state.time - start, "gaits": gaits}
 
 
 @dataclass
