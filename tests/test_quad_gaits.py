@@ -99,6 +99,8 @@ def test_the_cli_takes_a_gait_and_refuses_a_speed_beyond_its_limits():
 
     done = run("--gait", "bound", "--vx", "-0.5", "--seconds", "1")
     assert done.returncode == 2 and "vx of the bound on the mini_cheetah must be in [0, 2] m/s" in done.stderr
+    done = run("--gait", "trot", "--vx", "3.0", "--seconds", "1")  # the refusal names the gait that takes it
+    assert done.returncode == 2 and done.stderr.strip().endswith("(gaits that take it: fast_trot)"), done.stderr
     done = run("--gait-change", "soon:bound")
     assert done.returncode == 2 and "T:GAIT" in done.stderr
     done = run("--gait", "pronk", "--vx", "0.5", "--seconds", "1.5", "--json")

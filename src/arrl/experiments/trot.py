@@ -25,7 +25,7 @@ from arrl.sim.profiles import get_profile
 from arrl.sim.sim_robot import SimRobot
 from arrl.sim.simulator import Simulator
 from arrl.sim.stance import settle_in_stance
-from arrl.controllers.mpc.gait import gait_named
+from arrl.controllers.mpc.gait import GAITS, gait_named
 
 SAMPLE_SECONDS = 0.02  # the run is driven and sampled in chunks of this length
 
@@ -75,7 +75,11 @@ class TrotConfig:
             raise ValueError("perturbation and push must be >= 0, push_duration > 0")
         get_profile(self.profile)  # an unknown name fails here, with the valid ones listed
         robot = get_robot(self.robot)
-        robot.gait_limit(self.gait).check(f"vx of the {self.gait} on the {robot.name}", self.vx)
+        try:
+            robot.gait_limit(self.gait).check(f"vx of the {self.gait} on the {robot.name}", self.vx)
+        except ValueError as error:  # name the gaits that do take this speed
+            others = [g for g in GAITS if g != self.gait and robot.gait_limit(g).low <= self.vx <= robot.gait_limit(g).high]
+            raise ValueError(f"{error}{' (gaits that take it: ' + ', '.join(others) + ')' if others else ''}") from None
         for name, limit in (("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE), ("push", limits.PUSH),
                             ("seconds", limits.SIM_SECONDS)):
             limit.check(name, getattr(self, name))
