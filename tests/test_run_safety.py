@@ -16,7 +16,7 @@ import pytest
 
 from arrl.cli.main import main
 from arrl.learning.config import TrainConfig, applicable, default_config
-from arrl.learning.rundir import RunDir, RunError, RunLock
+from arrl.learning.rundir import RunDir, RunError
 from arrl.learning.checkpoints import Checkpointer
 from arrl.learning.metrics import RunMetrics
 from arrl.learning.trainer import Trainer

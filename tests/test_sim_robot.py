@@ -3,7 +3,6 @@ env on a randomised profile stays reproducible."""
 
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 import pytest
 

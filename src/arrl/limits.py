@@ -29,6 +29,9 @@ class Limit:
                 or not self.low <= value <= self.high or (self.integer and value != int(value)):
             raise ValueError(f"{name} must be in {self}, got {value!r}")
 
+    def __contains__(self, value: float) -> bool:
+        return self.low <= value <= self.high
+
     def clip(self, value: float) -> float:
         """``value`` moved into the interval (an interactive command stepped past an end)."""
         return min(max(float(value), self.low), self.high)

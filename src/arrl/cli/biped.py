@@ -5,10 +5,11 @@ from __future__ import annotations
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, robot_or_default, with_limit, writable_path
 
-from arrl.controllers.base_controller import as_theta, DEFAULT_THETA_RANGES, THETA_RANGES
+from arrl.controllers.base_controller import DEFAULT_THETA_RANGES, THETA_RANGES, as_theta
 from arrl.controllers.gaits import GAITS
 from arrl.experiments.gait_search import GaitSearchConfig, run_gait_search
-from arrl.experiments.rollout import NOISE_KINDS, params_robot, read_params, read_params_file, RolloutConfig, run_rollout, write_params_file
+from arrl.experiments.rollout import (NOISE_KINDS, RolloutConfig, params_robot, read_params, read_params_file, run_rollout,
+                                      write_params_file)
 from arrl.learning.optimisers import OPTIMISERS
 from arrl.learning.scheduler import FITNESSES
 from arrl.experiments.gait_figure import plot_gaits

@@ -10,7 +10,7 @@ from arrl import limits
 from arrl.cli.common import (CliError, add_bounded, add_progressive_options, emit, progressive_config,
                              writable_folder, writable_path)
 from arrl.robots import check_robot, robot_params
-from arrl.deploy import DeployController, load_export, SafetyConfig
+from arrl.deploy import DeployController, SafetyConfig, load_export
 from arrl.deploy.lcm_bridge import LcmBridgeConfig, LcmRobot
 from arrl.deploy.loop import run_episode, run_realtime
 from arrl.deploy.robot_side import RobotSideParams

@@ -7,7 +7,7 @@ import sys
 from arrl import limits
 from arrl.cli.common import CliError, bounded, emit, with_limit
 from arrl.controllers.mpc.gait import GAITS
-from arrl.experiments.play import KEY_HELP, play, PlayConfig
+from arrl.experiments.play import KEY_HELP, PlayConfig, play
 
 
 def register(subparsers) -> None:

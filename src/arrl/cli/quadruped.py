@@ -5,7 +5,7 @@ from __future__ import annotations
 from arrl import limits
 from arrl.cli.common import bounded, emit, gait_change, robot_or_default, with_limit, writable_path
 from arrl.controllers.mpc.gait import GAITS
-from arrl.experiments.trot import run_trot, speed_envelope, TrotConfig
+from arrl.experiments.trot import TrotConfig, run_trot, speed_envelope
 
 
 def register(subparsers) -> None:

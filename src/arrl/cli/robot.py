@@ -6,7 +6,7 @@ import dataclasses
 
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
-from arrl.experiments.stand import run_stand, StandConfig
+from arrl.experiments.stand import StandConfig, run_stand
 from arrl.model.builder import model_summary
 from arrl.model.poses import stance
 from arrl.robots import robot_params, robot_sources

@@ -11,7 +11,7 @@ from arrl.learning.presets import PRESETS
 from arrl.experiments.policy import load_run_config
 from arrl.experiments.sweep.grid import load_spec
 from arrl.experiments.sweep.report import write_report
-from arrl.experiments.sweep.runner import Paths, run_sweep, SweepInterrupted, SweepOptions, train_argv
+from arrl.experiments.sweep.runner import Paths, SweepInterrupted, SweepOptions, run_sweep, train_argv
 from arrl.experiments.sweep.sim2real import sim2real
 from arrl.robots import check_robot
 

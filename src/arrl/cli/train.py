@@ -11,11 +11,11 @@ from arrl.controllers.gaits import GAITS
 from arrl.envs.bipedal import RESIDUAL_FORMS
 from arrl.experiments.evaluate import DEFAULT_SEED, evaluate_run, evaluation_table
 from arrl.learning.agents import AGENTS
-from arrl.learning.rl_config import RL_SECTIONS, RLConfig
+from arrl.learning.rl_config import RLConfig, RL_SECTIONS
 from arrl.learning.config import TrainConfig, applicable
 from arrl.learning.presets import DEFAULT_PRESET, PRESETS, resolve_config
 from arrl.learning.optimisers import OPTIMISERS
-from arrl.robots import check_robot, DEFAULT_ROBOT
+from arrl.robots import DEFAULT_ROBOT, check_robot
 from arrl.typed import field_docs
 from arrl.cli.common import (CliError, add_progressive_options, bounded, emit, progressive_config, with_limit,
                              writable_folder)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
-from arrl.experiments.transition import run_transition, TransitionRunConfig
-from arrl.experiments.transition_search import FieldBounds, run_transition_search, TransitionSearchConfig
+from arrl.experiments.transition import TransitionRunConfig, run_transition
+from arrl.experiments.transition_search import FieldBounds, TransitionSearchConfig, run_transition_search
 
 
 def register(subparsers) -> None:

@@ -173,8 +173,9 @@ def plot_timeline(timeline: np.ndarray, phases: dict, path: str | Path) -> Path:
         if mask.any():
             ok = phases.get(name, {}).get("success")
             gaits = phases.get(name, {}).get("gaits")  # a mode on four legs: the gaits it moved in
+            moved_in = f" ({' > '.join(gaits)})" if gaits else ""
             axes[0].fill_between(t, 0, 1, where=mask, color=colors[i], step="mid",
-                                 label=f"{name}{' (' + ' > '.join(gaits) + ')' if gaits else ''} {'ok' if ok else 'FAILED'}")
+                                 label=f"{name}{moved_in} {'ok' if ok else 'FAILED'}")
     axes[0].set_yticks([])
     axes[0].legend(ncol=3, fontsize=7, loc="upper left", bbox_to_anchor=(0, 1.9))
     for ax, series, label in zip(axes[1:], (height, pitch, x), ("torso height (m)", "pitch, nose-up (rad)", "x (m)")):

@@ -78,7 +78,7 @@ class TrotConfig:
         try:
             robot.gait_limit(self.gait).check(f"vx of the {self.gait} on the {robot.name}", self.vx)
         except ValueError as error:  # name the gaits that do take this speed
-            others = [g for g in GAITS if g != self.gait and robot.gait_limit(g).low <= self.vx <= robot.gait_limit(g).high]
+            others = [g for g in GAITS if g != self.gait and self.vx in robot.gait_limit(g)]
             raise ValueError(f"{error}{' (gaits that take it: ' + ', '.join(others) + ')' if others else ''}") from None
         for name, limit in (("vy", limits.TROT_VY), ("yaw_rate", limits.TROT_YAW_RATE), ("push", limits.PUSH),
                             ("seconds", limits.SIM_SECONDS)):
@@ -96,7 +96,9 @@ def _start(sim: Simulator, config: TrotConfig) -> None:
 def run_trot(config: TrotConfig = TrotConfig(), sim: Simulator | None = None) -> dict:
     """Stand, trot at the command for ``seconds``, and measure it (on ``config.profile``'s robot,
     drawn from the seed, unless a simulator is given)."""
-    if sim is not None or config.profile == "nominal":  # a given simulator runs as it is
+    if sim is not None and config.profile != "nominal":
+        raise ValueError("a given simulator runs as it is: leave the profile nominal, or give none")
+    if config.profile == "nominal":
         sim = robot = sim or Simulator(robot_params(config.robot))
     else:
         robot = SimRobot(robot_params(config.robot), profile=config.profile)

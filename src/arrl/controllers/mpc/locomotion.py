@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from arrl.controllers.mpc.gait import GAITS, STAND, TROT, Gait, gait_named
+from arrl.controllers.mpc.gait import GAITS, Gait, STAND, TROT, gait_named
 from arrl.controllers.mpc.legs import LegKinematics
 from arrl.controllers.mpc.qp import ConvexMPC, MPCConfig, Solution
 from arrl.controllers.mpc.srb import GRAVITY, SingleRigidBody, euler_zyx, skew, yaw_rotations
