@@ -97,7 +97,7 @@ def test_the_go1_demo_runs_every_mode():
 
 @pytest.mark.parametrize("to", ["biped", "quad"])
 def test_the_go1s_transitions_succeed_on_a_randomised_robot(to):
-    from arrl.experiments.transition_search import run_once
+    from arrl.experiments.transition_trials import run_once
     from arrl.model.builder import ModelOptions
     from arrl.sim.sim_robot import SimRobot
 

@@ -1,6 +1,7 @@
 """One controller stack on the Robot interface: MPC, transitions, the walking controller, the mode machine."""
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,7 +10,7 @@ from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
 from arrl.envs.bipedal import BipedalWalkConfig, BipedalWalkEnv, reward_terms, walk_controller
 from arrl.experiments.rollout import read_params_file
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
-from arrl.modes.transition import quad_to_biped
+from arrl.modes.transition import TransitionConfig, quad_to_biped
 from arrl.model.interface import LegCommand, RobotReading
 from arrl.sim.sim_robot import SimRobot
 from arrl.sim.simulator import Simulator
@@ -60,13 +61,16 @@ def test_the_machine_walks_exactly_the_env_episode():
 
 def test_graceful_stop_then_kneel_ends_on_four_legs_from_the_stance_targets():
     _, sim = _walking_robot(seed=1)
-    walker = walk_controller(BipedalWalkConfig(gait="sine"), SINE, stop_seconds=1.0)
+    walker = walk_controller(BipedalWalkConfig(gait="sine"), SINE)  # its own stop: 2 s
     policy = lambda obs: np.full(8, 0.03)  # noqa: E731  a residual the stop must fade out
     sent = []
-    modes = [Walk(walker, policy, seconds=1.0), Kneel(policy=policy)]
+    # the way down's schedule sets the walking controller's stop: 1 s
+    modes = [Walk(walker, policy, seconds=1.0), Kneel(policy=policy, config=replace(TransitionConfig(), walk_stop_s=1.0))]
     results = ModeMachine(sim, modes, sample=lambda: sent.append(walker.weights.as_tuple())).run()
     assert results["walk"]["success"] and results["to_quad"]["success"]
     assert walker.stopped and walker.schedule.stop_steps == 50
+    assert results["to_quad"]["walk_stop_seconds"] == pytest.approx(1.0)
+    assert results["to_quad"]["seconds"] == pytest.approx(1.0 + results["to_quad"]["duration"])
     np.testing.assert_allclose(walker.targets[-1], walker.stance_targets(), atol=1e-12)  # started from the stance
     stop = np.array(sent[50:100])  # the 50 stop steps after 50 walking ones
     assert stop[0].tolist() != [1.0, 1.0, 1.0] and stop[-1].tolist() == [0.0, 0.0, 0.0]

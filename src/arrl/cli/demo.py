@@ -6,6 +6,7 @@ from arrl import limits
 from arrl.cli.common import bounded, emit, gait_change, with_limit, writable_path
 from arrl.controllers.mpc.gait import GAITS
 from arrl.experiments.demo import DemoConfig, run_demo
+from arrl.robots import TRANSITIONS
 
 
 def register(subparsers) -> None:
@@ -24,6 +25,9 @@ def register(subparsers) -> None:
                    help="change the first trot to GAIT T s after it starts, at its first safe phase (repeatable)")
     p.add_argument("--trot-on-gait", choices=tuple(GAITS), default="trot",
                    help="the gait it moves off in, back on four legs (e.g. gallop)")
+    p.add_argument("--transition", choices=TRANSITIONS, default="paper",
+                   help="paper: the paper's hand-crafted transitions, the trot stopping first; fast: the robot's "
+                        "searched schedule, up straight from the trot and down straight from walking")
     p.add_argument("--video", help="MP4 of the whole run")
     p.add_argument("--figure", help="timeline PNG (mode, height, pitch, x)")
     p.add_argument("--json", action="store_true")
@@ -37,7 +41,8 @@ def cmd_demo(args) -> int:
     import sys
 
     config = DemoConfig(seed=args.seed, robot=args.robot, walk_seconds=args.walk_seconds, gait=args.gait,
-                        gait_changes=tuple(args.gait_change), trot_on_gait=args.trot_on_gait)
+                        gait_changes=tuple(args.gait_change), trot_on_gait=args.trot_on_gait,
+                        transition=args.transition)
     result = run_demo(config, policy_run=args.policy,
                       params_file=args.params, video=video, figure=figure,
                       log=lambda line: print(f"demo: {line}", file=sys.stderr, flush=True))

@@ -5,7 +5,9 @@ from __future__ import annotations
 from arrl import limits
 from arrl.cli.common import bounded, emit, robot_or_default, with_limit, writable_path
 from arrl.experiments.transition import TransitionRunConfig, run_transition
-from arrl.experiments.transition_search import FieldBounds, TransitionSearchConfig, run_transition_search
+from arrl.experiments.transition_search import MARGIN_CLIP, FieldBounds, TransitionSearchConfig, run_transition_search
+from arrl.experiments.transition_trials import MAX_DURATION, STARTS, TransitionTrialsConfig, run_trials
+from arrl.robots import TRANSITIONS
 
 
 def register(subparsers) -> None:
@@ -25,6 +27,7 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_transition)
     register_search(subparsers)
+    register_trials(subparsers)
 
 
 def cmd_transition(args) -> int:
@@ -58,6 +61,15 @@ def register_search(subparsers) -> None:
     p.add_argument("--draws", type=bounded(limits.Limit(0, 1000, integer=True)), default=2,
                    help="K: randomised robots each candidate also runs on (seeds 0..K-1)")
     p.add_argument("--profile", default="randomised:0.1", help="reality-gap profile of those robots")
+    p.add_argument("--start", choices=STARTS, default="stand",
+                   help="stand: each run from the settled stance; motion: up straight from a 0.5 m/s trot, down "
+                        "straight from walking (the walking controller's graceful stop counted), then trotting off")
+    p.add_argument("--transition", choices=TRANSITIONS, default="paper",
+                   help="the robot's schedule the search starts from and changes the fields of")
+    p.add_argument("--duration-weight", type=bounded(limits.Limit(0.0, 1.0 / MAX_DURATION)), default=0.01,
+                   help="fitness per s of mean duration (a failed run weighs 1)")
+    p.add_argument("--margin-weight", type=bounded(limits.Limit(0.0, 1.0 / MARGIN_CLIP)), default=1.0,
+                   help="fitness per m of the smallest CoM margin, subtracted")
     p.add_argument("--out", required=True, help="the schedule file to write (.json)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_transition_search)
@@ -69,8 +81,39 @@ def cmd_transition_search(args) -> int:
     config = TransitionSearchConfig(robot=robot_or_default(args), to=args.to,
                                     fields=tuple(FieldBounds.parse(f) for f in args.field), budget=args.budget,
                                     seed=args.seed, optimiser=args.optimiser, sigma=args.sigma, draws=args.draws,
-                                    profile=args.profile)
+                                    profile=args.profile, start=args.start, transition=args.transition,
+                                    duration_weight=args.duration_weight, margin_weight=args.margin_weight)
     record = run_transition_search(config, out)
     emit({k: record[k] for k in ("command", "transition", "fitness", "figures")}, args.json,
          title=f"transition search on the {record['robot']}")
     return 0
+
+
+def register_trials(subparsers) -> None:
+    p = subparsers.add_parser(
+        "transition-trials", help="run a robot's transition schedule on many robots and count its successes",
+        description="Each run's robot of --profile and its start are drawn from its seed. Per direction: the "
+                    "successes and the median and largest duration of the successful runs. A line per run on "
+                    "stderr; exit code 1 when a run fails.")
+    p.add_argument("--transition", choices=TRANSITIONS, default="paper", help="the robot's schedule")
+    p.add_argument("--start", choices=STARTS, default="stand",
+                   help="stand: from the settled stance; motion: up straight from a 0.5 m/s trot, down straight "
+                        "from walking (the walking controller's graceful stop counted), then trotting off")
+    p.add_argument("--to", choices=("biped", "quad", "both"), default="both", help="the transitions to run")
+    p.add_argument("--profile", default="nominal", help="reality-gap profile of the robots (nominal, randomised:R, ...)")
+    p.add_argument("--episodes", type=bounded(limits.EPISODES), default=10,
+                   help=with_limit("runs per direction", limits.EPISODES))
+    p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("the first run's seed", limits.SEED))
+    p.add_argument("--json", action="store_true", help="machine-readable output (every run's outcome too)")
+    p.set_defaults(func=cmd_transition_trials)
+
+
+def cmd_transition_trials(args) -> int:
+    config = TransitionTrialsConfig(robot=robot_or_default(args), transition=args.transition, start=args.start,
+                                    to=args.to, profile=args.profile, episodes=args.episodes, seed=args.seed)
+    result = run_trials(config)
+    if not args.json:
+        result.pop("runs")
+    emit(result, args.json, title=f"{args.transition} transitions on {args.profile}")
+    return 0 if all(r["success"] for r in result.get("runs", [])) and all(
+        v["successes"] == v["runs"] for k, v in result.items() if k.startswith("to ")) else 1

@@ -15,7 +15,7 @@ import numpy as np
 
 from arrl.controllers.mpc.gait import gait_named
 from arrl.modes.machine import Kneel, ModeMachine, StandUp, StopTrot, Trot, Walk
-from arrl.robots import DEFAULT_ROBOT, check_robot, get_robot
+from arrl.robots import DEFAULT_ROBOT, TRANSITIONS, check_robot, get_robot
 from arrl.sim.stance import settle_in_stance
 from arrl.envs.bipedal import BipedalWalkConfig, reward_terms, walk_controller
 from arrl.experiments.policy import load_best
@@ -39,7 +39,6 @@ class DemoConfig:
     trot_timeout: float = 8.0  # s; the trot phase fails if the distance is not reached by then
     stop_timeout: float = 4.0  # s to settle after the stop command
     walk_seconds: float = 20.0  # s of bipedal walking at most (the episode length)
-    stop_seconds: float = 2.0  # s of graceful stop: gait, residual and PD terms fade out (paper section III-E)
     trot_on_seconds: float = 3.0  # s of trotting after standing back on four legs
     gait: str = "trot"  # the first trot's gait (arrl.controllers.mpc.gait.GAITS)
     # (s after the first trot starts, gait): its changes of gait in motion, each at its first safe phase
@@ -47,15 +46,21 @@ class DemoConfig:
     trot_on_gait: str = "trot"  # the gait it moves off in on four legs again
     perturbation: float = 0.03  # rad, initial joint perturbation
     sample_seconds: float = 0.02  # timeline resolution
+    # the transitions' schedule (arrl.robots.TRANSITIONS): "paper", the paper's hand-crafted one,
+    # from a robot standing still (the trot stops first); "fast", the robot's searched one, from
+    # motion (up straight from the trot, down straight from walking)
+    transition: str = "paper"
 
     def __post_init__(self):
         for name in ("trot_distance", "trot_speed", "trot_timeout", "stop_timeout", "walk_seconds",
-                     "stop_seconds", "trot_on_seconds", "sample_seconds"):
+                     "trot_on_seconds", "sample_seconds"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         object.__setattr__(self, "gait_changes", tuple((float(t), str(g)) for t, g in self.gait_changes))
         for gait in (self.gait, self.trot_on_gait, *(g for _, g in self.gait_changes)):
             gait_named(gait)
+        if self.transition not in TRANSITIONS:
+            raise ValueError(f"transition must be one of {', '.join(TRANSITIONS)}, got {self.transition!r}")
         for t, _ in self.gait_changes:
             if not 0 <= t < self.trot_timeout:
                 raise ValueError(f"a gait change at {t} s lies outside the first trot's [0, {self.trot_timeout}) s")
@@ -110,20 +115,24 @@ class _Recorder:
 
 def demo_modes(config: DemoConfig, walker, policy=None, env_config=None) -> list:
     """The demo's mode sequence (see :mod:`arrl.modes.machine`); ``env_config`` gives the walk its
-    fall criterion and its reward (paper eq. 3), as in training."""
+    fall criterion and its reward (paper eq. 3), as in training, and its robot the transitions'
+    schedule (``config.transition``)."""
     walk = {}
     if env_config is not None:
         def reward(state, x_start, action, limit_hit):
             return sum(reward_terms(env_config, state, x_start, action, limit_hit).values())
 
         walk = {"pitch_limit": env_config.pitch_limit, "min_height": env_config.min_height, "reward": reward}
+    robot = config.robot or (env_config.robot if env_config is not None else DEFAULT_ROBOT)
+    schedule = get_robot(robot).transition_named(config.transition)
+    from_motion = config.transition == "fast"
     return [
         Trot("trot", config.trot_speed, config.trot_distance, config.trot_timeout, config.sample_seconds,
              gait=config.gait, gait_changes=config.gait_changes),
-        StopTrot("stop", config.stop_timeout, config.sample_seconds),
-        StandUp("to_biped"),
+        *([] if from_motion else [StopTrot("stop", config.stop_timeout, config.sample_seconds)]),
+        StandUp("to_biped", schedule),
         Walk(walker, policy, "walk", config.walk_seconds, **walk),
-        Kneel("to_quad", policy),
+        Kneel("to_quad", policy, schedule),
         Trot("trot_on", config.trot_speed, None, config.trot_on_seconds, config.sample_seconds, after="to_quad",
              gait=config.trot_on_gait),
     ]
@@ -135,9 +144,10 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
 
     env_config, theta, policy, source = load_walker(policy_run, params_file, config.robot)
     sim = Simulator(env_config.robot_params, env_config.model_options)
-    walker = walk_controller(env_config, theta, stop_seconds=config.stop_seconds)
+    walker = walk_controller(env_config, theta)
     rec = _Recorder(sim, video)
-    machine = ModeMachine(sim, demo_modes(config, walker, policy, env_config), on_mode=rec.switch,
+    modes = demo_modes(config, walker, policy, env_config)
+    machine = ModeMachine(sim, modes, on_mode=rec.switch,
                           sample=rec.sample, log=log)
     try:
         settle_in_stance(sim, "quadruped", np.random.default_rng(config.seed), config.perturbation)
@@ -149,7 +159,7 @@ def run_demo(config: DemoConfig = DemoConfig(), policy_run=None, params_file=Non
         "config": asdict(config),
         "walker": source,
         "phases": phases,
-        "success": all(p["success"] for p in phases.values()) and len(phases) == len(MODES),
+        "success": all(p["success"] for p in phases.values()) and len(phases) == len(modes),
         "sim_seconds": float(sim.time),
     }
     if figure:

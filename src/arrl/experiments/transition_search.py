@@ -4,7 +4,9 @@ The candidates are TransitionConfig's with some numeric fields replaced (``field
 high); the engine is the project's ask/tell optimiser (:class:`~arrl.learning.optimisers.ThetaOptimiser`,
 nevergrad) in the unit cube of those bounds, starting from the robot's own schedule. Each candidate
 runs every direction asked on the scoring robots: the nominal one (seed 0) and ``draws`` robots
-of ``profile`` (seeds 0..K-1, each robot and its start drawn from that seed). Fitness, minimised,
+of ``profile`` (seeds 0..K-1, each robot and its start drawn from that seed), each run from the
+settled stance or, with ``start`` "motion", straight from trotting (up) or walking (down)
+(:func:`run_once`). Fitness, minimised,
 in this order of weight: the runs that failed (each counting the fraction of its phases it did not
 reach, so the search sees progress), then the mean duration and the smallest CoM margin
 (:meth:`TransitionSearchConfig.fitness`). A candidate whose plan leaves the joint ranges, or that
@@ -26,25 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.experiments.transition import START_STANCE
+from arrl.experiments.transition_trials import DIRECTIONS, MAX_DURATION, STARTS, run_once, summary
 from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
 from arrl.learning.rundir import atomic_write_bytes
 from arrl.model.builder import ModelOptions
-from arrl.modes.transition import (
-    TransitionConfig,
-    TransitionPlan,
-    biped_to_quad,
-    quad_to_biped,
-    robot_transition,
-)
-from arrl.robots import DEFAULT_ROBOT, robot_params
+from arrl.modes.transition import TransitionConfig, TransitionPlan
+from arrl.envs.bipedal import walk_controller
+from arrl.experiments.demo import load_walker
+from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
 from arrl.sim.profiles import get_profile
 from arrl.sim.sim_robot import SimRobot
-from arrl.sim.stance import settle_in_stance
 
-DIRECTIONS = {"biped": ("biped",), "quad": ("quad",), "both": ("biped", "quad")}
 FAILED_RUN = 1.0  # fitness of one failed run: any failure outweighs every duration and margin
-MAX_DURATION = 60.0  # s, longer than any transition: the duration term's scale
 MARGIN_CLIP = 0.2  # m, |CoM margin| counted at most this (a fall's is -inf)
 SEARCHABLE = tuple(f.name for f in dataclass_fields(TransitionConfig) if f.type in ("float", float))
 
@@ -96,9 +91,13 @@ class TransitionSearchConfig:
     perturbation: float = 0.05  # rad, U(+-) on every joint of each run's start (as ``arrl transition``)
     duration_weight: float = 0.01  # fitness per s of mean duration
     margin_weight: float = 1.0  # fitness per m of the smallest CoM margin (subtracted)
+    start: str = "stand"  # STARTS: each run from the settled stance, or from motion (run_once)
+    transition: str = "paper"  # the robot's schedule (arrl.robots.TRANSITIONS) the search starts from
 
     def __post_init__(self):
-        robot_params(self.robot)
+        get_robot(self.robot).transition_named(self.transition)
+        if self.start not in STARTS:
+            raise ValueError(f"start must be one of {', '.join(STARTS)}, got {self.start!r}")
         if self.to not in DIRECTIONS:
             raise ValueError(f"to must be one of {', '.join(DIRECTIONS)}, got {self.to!r}")
         if not self.fields:
@@ -132,6 +131,8 @@ class TransitionSearchConfig:
             words += ["--field", str(f)]
         words += ["--budget", str(self.budget), "--seed", str(self.seed), "--optimiser", self.optimiser,
                   "--sigma", f"{self.sigma:g}", "--draws", str(self.draws), "--profile", self.profile,
+                  "--start", self.start, "--transition", self.transition,
+                  "--duration-weight", f"{self.duration_weight:g}", "--margin-weight", f"{self.margin_weight:g}",
                   "--out", str(out)]
         return shlex.join(words)
 
@@ -160,20 +161,6 @@ def plan_excess(config: TransitionConfig, params, dt: float) -> float:
     return float(max(0.0, (ranges[:, 0] - rows).max(), (rows - ranges[:, 1]).max()))
 
 
-def run_once(robot: SimRobot, to: str, seed: int, config: TransitionConfig, perturbation: float = 0.05) -> dict:
-    """One transition on ``robot``: its episode (robot of the profile, start) drawn from ``seed``."""
-    rng = np.random.default_rng(seed)
-    robot.new_episode(rng)
-    robot.set_gains(*robot.options.gains(robot.params))
-    targets = settle_in_stance(robot.sim, START_STANCE[to], rng, perturbation)
-    result = (quad_to_biped if to == "biped" else biped_to_quad)(robot, config, targets)
-    n_phases = 5  # both sequences have five
-    return {"to": to, "seed": seed, "success": result.success, "duration": result.duration,
-            "min_com_margin": result.min_com_margin, "phases": n_phases,
-            "phases_met": sum(p.met for p in result.phases), "fell": result.fell,
-            "failed_phase": next((p.name for p in result.phases if not p.met), None)}
-
-
 class Scorer:
     """The scoring robots of a search (nominal plus ``draws`` of the profile), built once."""
 
@@ -182,6 +169,10 @@ class Scorer:
         self.config = config
         self.nominal = SimRobot(params, ModelOptions(), "nominal")
         self.randomised = SimRobot(params, ModelOptions(), config.profile) if config.draws else None
+        self.walker = None  # the way down from motion walks first: the robot's shipped theta'
+        if config.start == "motion" and "quad" in config.directions:
+            env_config, theta, _, _ = load_walker(robot=config.robot)
+            self.walker = walk_controller(env_config, theta)
 
     def runs(self, transition: TransitionConfig, nominal_seeds=(0,), draw_seeds=None) -> list[dict]:
         c = self.config
@@ -189,26 +180,13 @@ class Scorer:
         out = []
         for to in c.directions:
             for seed in nominal_seeds:
-                out.append({"profile": "nominal", **run_once(self.nominal, to, seed, transition, c.perturbation)})
+                out.append({"profile": "nominal", **run_once(self.nominal, to, seed, transition, c.perturbation,
+                                                             c.start, self.walker)})
             if self.randomised is not None:
                 for seed in draw_seeds:
                     out.append({"profile": c.profile,
-                                **run_once(self.randomised, to, seed, transition, c.perturbation)})
+                                **run_once(self.randomised, to, seed, transition, c.perturbation, c.start, self.walker)})
         return out
-
-
-def summary(runs: list[dict]) -> dict:
-    """Successes, durations and CoM margins per profile and direction."""
-    out = {}
-    for key in sorted({(r["profile"], r["to"]) for r in runs}):
-        group = [r for r in runs if (r["profile"], r["to"]) == key]
-        ok = [r for r in group if r["success"]]
-        out[f"{key[0]} to {key[1]}"] = {
-            "successes": len(ok), "runs": len(group),
-            "mean_duration": float(np.mean([r["duration"] for r in ok])) if ok else None,
-            "min_com_margin": float(min(r["min_com_margin"] for r in ok)) if ok else None,
-            "failed": {str(r["seed"]): r["failed_phase"] for r in group if not r["success"]}}
-    return out
 
 
 def run_transition_search(config: TransitionSearchConfig, out: str | Path | None = None,
@@ -216,7 +194,7 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
     """Search, then write (``out``) and return the record: command, chosen fields, figures; a
     line per candidate on stderr when ``progress``."""
     params = robot_params(config.robot)
-    base = robot_transition(params)
+    base = get_robot(config.robot).transition_named(config.transition)
     names = [f.name for f in config.fields]
     low = np.array([f.low for f in config.fields])
     high = np.array([f.high for f in config.fields])
@@ -276,3 +254,12 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
     if out is not None:
         atomic_write_bytes(Path(out), (json.dumps(record, indent=2) + "\n").encode())  # a crash leaves no half file
     return record
+
+
+@dataclass(frozen=True)
+class TransitionTrialsConfig:
+    """Options of ``arrl transition-trials``: one schedule run on many robots of one profile."""
+
+    robot: str = DEFAULT_ROBOT  # a name of arrl/robots/, or a robot folder's path
+    transition: str = "paper"  # the robot's schedule (arrl.robots.TRANSITIONS)
+    start: str = "stand"  # STARTS (r

@@ -10,7 +10,9 @@ first mode that fails (``stop_on_failure``). Controllers only read and command t
 same sequence runs on the simulator, on a profiled simulator, and on any robot whose readings
 carry the estimate the modes need (MPC and the transitions do; walking needs attitude and joints).
 
-Default sequence (``arrl demo``): trot, stop, to_biped, walk, to_quad (graceful stop, kneel), trot_on.
+Default sequence (``arrl demo``): trot, stop, to_biped, walk, to_quad (graceful stop, kneel), trot_on;
+with a schedule made for motion (``arrl demo --transition fast``) to_biped follows the trot with no
+stop. ``context["transitions"]`` keeps each transition's whole result by its mode's name.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import Callable
 import numpy as np
 
 from arrl.controllers.mpc.locomotion import ConvexMPCLocomotion
-from arrl.modes.transition import TransitionConfig, TransitionResult, biped_to_quad, quad_to_biped
+from arrl.modes.transition import TransitionConfig, TransitionResult, biped_to_quad, quad_to_biped, robot_transition
 from arrl.modes.walk import WalkController
 from arrl.model.interface import Robot
 
@@ -114,7 +116,8 @@ class StandUp:
     config: TransitionConfig | None = None  # None: the robot's
 
     def run(self, robot: Robot, context: dict, sample: Sample) -> dict:
-        up = quad_to_biped(robot, self.config, on_frame=lambda _robot: sample())
+        up = context.setdefault("transitions", {})[self.name] = quad_to_biped(
+            robot, self.config, on_frame=lambda _robot: sample())
         return {"success": bool(up.success), **_brief(up)}
 
 
@@ -177,12 +180,14 @@ class Kneel:
     config: TransitionConfig | None = None  # None: the robot's
 
     def run(self, robot: Robot, context: dict, sample: Sample) -> dict:
+        config = self.config or robot_transition(robot.params)
         walker: WalkController | None = context.get("walker")
         targets = None
+        start = _estimate(robot).time
         if walker is not None and walker.targets is not None:
             targets = walker.targets[-1]
             if not context.get("walk_fell"):
-                walker.request_stop()
+                walker.request_stop(config.walk_stop_s)
                 reading = robot.read()
                 while not walker.stopped:
                     action = np.zeros(8) if self.policy is None else self.policy(walker.observation(reading))
@@ -191,8 +196,12 @@ class Kneel:
                     sample()
                     reading = robot.read()
                 targets = walker.targets[-1]
-        down = biped_to_quad(robot, self.config, start_targets=targets, on_frame=lambda _robot: sample())
-        return {"success": bool(down.success), **_brief(down)}
+        stopped = _estimate(robot).time
+        down = context.setdefault("transitions", {})[self.name] = biped_to_quad(
+            robot, config, start_targets=targets, on_frame=lambda _robot: sample())
+        # duration: the transition's; seconds: the walking controller's graceful stop too
+        return {"success": bool(down.success), **_brief(down), "walk_stop_seconds": stopped - start,
+                "seconds": stopped - start + down.duration}
 
 
 @dataclass

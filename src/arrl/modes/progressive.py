@@ -128,7 +128,7 @@ class DeploymentSchedule:
             raise ValueError("step_s and stop_seconds must be positive")
         self.config = progressive
         self.step_s = step_s
-        self.stop_steps = max(1, int(round(stop_seconds / step_s)))
+        self._default_stop_steps = max(1, int(round(stop_seconds / step_s)))
         window = 1 if progressive is None else max(1, int(round(progressive.gate_window_s / step_s)))
         self._errors = _Window(window)
         self._rates = _Window(window)
@@ -141,6 +141,7 @@ class DeploymentSchedule:
         self.weights = Weights() if self.config is None else Weights(0.0, 0.0, 1.0)
         self.gate_open = True
         self.stopping_since: int | None = None
+        self.stop_steps = self._default_stop_steps  # steps of this episode's stop (stop(seconds) may set it)
         self._stop_from = (1.0, 1.0, 1.0)
         self.gate_closed_steps = 0
         # first step whose weights were all 1 (direct deployment: 0; None: the ramps never ended)
@@ -155,10 +156,14 @@ class DeploymentSchedule:
         """The graceful stop has run its course: every weight is zero."""
         return self.stopping and self.steps - self.stopping_since >= self.stop_steps
 
-    def stop(self) -> None:
-        """Start the graceful stop (a second call changes nothing)."""
+    def stop(self, seconds: float | None = None) -> None:
+        """Start the graceful stop, over ``seconds`` (None: ``stop_seconds``); a second call changes nothing."""
+        if seconds is not None and not seconds > 0:
+            raise ValueError(f"a graceful stop takes a positive time, got {seconds}")
         if not self.stopping:
             self.stopping_since = self.steps
+            if seconds is not None:
+                self.stop_steps = max(1, int(round(seconds / self.step_s)))
             self._stop_from = self.weights.as_tuple()
 
     def update(self, pitch_error: float, pitch_error_rate: float) -> Weights:

@@ -96,6 +96,9 @@ class TransitionConfig:
     toe_press: float = 0.0  # rad, while the front feet are down the hind shanks aim this much short of the
     # equivalent foot's lean, toward the toe, so a joint's sag or offset lifts no toe (0: the original's)
     settle_s: float = 0.5  # hold after the stand-up, then pitch_ref is read (original: 250 ticks)
+    # s of the walking controller's graceful stop (gait, residual, then PD balance fade; paper
+    # section III-E) before the way down; the paper's 2 s
+    walk_stop_s: float = 2.0
     stop_s: float = 1.0  # graceful stop: last targets to the bipedal stance
     quad_leg: Leg = DEFAULT_PARAMS.stance.quadruped_leg  # every leg at the end of bipedal -> quadruped
     unfold_settle_s: float = 0.5  # hold in the quadruped stance at the end
@@ -109,9 +112,13 @@ class TransitionConfig:
     # s a phase may hold its last targets past their end until its exit condition holds (0: it must
     # hold at their end): a foot that lands a little late does not fail the phase
     exit_wait_s: float = 0.0
+    # sticks on the floor that hands_back's exit asks for beside the CoM over the hind support: 2
+    # (ours, with the paper's schedule), or 1, where a robot's asymmetry leaves one stick a hair
+    # above the floor until the stand-up loads the hind legs
+    squat_sticks: int = 2
 
     def __post_init__(self):
-        times = ("fold_ramp_s", "kneel_ramp_s", "hands_back_ramp_s", "arm_ramp_s", "stop_s")
+        times = ("fold_ramp_s", "kneel_ramp_s", "hands_back_ramp_s", "arm_ramp_s", "stop_s", "walk_stop_s")
         for name in times:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
@@ -129,6 +136,8 @@ class TransitionConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if (self.kp is not None and self.kp <= 0) or (self.kd is not None and self.kd < 0):
             raise ValueError("kp must be positive and kd non-negative")
+        if self.squat_sticks not in (1, 2):
+            raise ValueError(f"squat_sticks must be 1 or 2, got {self.squat_sticks}")
         if self.sample_ticks < 1:
             raise ValueError(f"sample_ticks must be >= 1, got {self.sample_ticks}")
         if self.stand_knee < 0:  # a forward stick: the knee changes branch on the way
@@ -200,8 +209,11 @@ def _front_feet_down(state, support) -> bool:
     return bool(state.foot_contact.all() and support.margin() > 0.0)
 
 
-def _com_over_equivalent_feet(state, support) -> bool:
-    return bool(state.stick_contact.all() and support.margin(hind_only=True) > 0.0)
+def _com_over_equivalent_feet(sticks: int):
+    def check(state, support) -> bool:
+        return bool(state.stick_contact.sum() >= sticks and support.margin(hind_only=True) > 0.0)
+
+    return check
 
 
 def nose_up(state) -> float:
@@ -344,7 +356,8 @@ class TransitionPlan:
             _Phase("kneel", self.ramp_hold(self.fold, self.kneel, c.kneel_ramp_s, c.kneel_hold_s),
                    "sticks and front feet on the floor", _sticks_and_front_feet),
             _Phase("hands_back", np.vstack([self.hands_back(), self.hold(self.squat, c.hands_back_hold_s)]),
-                   "CoM over the hind toes and sticks", _com_over_equivalent_feet),
+                   "CoM over the hind toes and sticks" + (", one stick down" if c.squat_sticks == 1 else ""),
+                   _com_over_equivalent_feet(c.squat_sticks)),
             _Phase("stand_up", np.vstack([lift, self.stand_up(lift[-1])]), *standing),
             _Phase("settle", self.hold(self.stance, c.settle_s), *standing),
         ]

@@ -142,9 +142,10 @@ class WalkController:
         self.weights = self.schedule.weights
         self.targets = None
 
-    def request_stop(self) -> None:
-        """The graceful stop from the next step on: gait and residual fade, then the PD balance."""
-        self.schedule.stop()
+    def request_stop(self, seconds: float | None = None) -> None:
+        """The graceful stop from the next step on, over ``seconds`` (None: this controller's
+        ``stop_seconds``): gait and residual fade, then the PD balance."""
+        self.schedule.stop(seconds)
 
     @property
     def stopping(self) -> bool:

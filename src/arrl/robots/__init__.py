@@ -31,6 +31,9 @@ from arrl.model.params import RobotParams
 from arrl import limits
 
 DEFAULT_ROBOT = "mini_cheetah"
+# the transitions' schedules a robot may hold: "paper", the paper's hand-crafted kind (its
+# `transition`), from a robot standing still; "fast", from motion (its `fast_transition`)
+TRANSITIONS = ("paper", "fast")
 HERE = Path(__file__).resolve().parent
 
 
@@ -57,11 +60,25 @@ class RobotDefinition:
     # forward command per four-legged gait it was measured to track (`arrl quad-envelope`); None:
     # arrl.limits.QUAD_GAIT_VX, the Mini Cheetah's
     gait_vx: dict | None = None
+    # the transitions' schedule from motion (TRANSITIONS' "fast": up straight from the trot, down
+    # straight from walking), found by `arrl transition-search --start motion`; None: it has none
+    fast_transition: Any = None
     folder: Path | None = None  # set by get_robot
 
     @property
     def name(self) -> str:
         return self.params.name
+
+    def transition_named(self, name: str):
+        """Its TransitionConfig of a name of TRANSITIONS (ValueError where it has none)."""
+        if name == "paper":
+            return self.transition
+        if name == "fast":
+            if self.fast_transition is None:
+                raise ValueError(f"the {self.name} has no fast transition schedule (robot.py's fast_transition; "
+                                 "arrl transition-search --start motion makes one)")
+            return self.fast_transition
+        raise ValueError(f"transition must be one of {', '.join(TRANSITIONS)}, got {name!r}")
 
     def gait_limit(self, gait: str):
         """The forward command a four-legged gait takes on this robot (an arrl.limits.Limit)."""

@@ -1,0 +1,98 @@
+"""Transitions from motion: a robot's named schedules (``--transition paper|fast``), the parts the
+fast one is made of, and ``arrl transition-trials``."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arrl.cli.main import main
+from arrl.experiments.transition_trials import TransitionTrialsConfig, run_once, run_trials
+from arrl.model.builder import ModelOptions
+from arrl.modes.progressive import DeploymentSchedule
+from arrl.modes.transition import TransitionConfig
+from arrl.robots import get_robot, robot_params
+from arrl.robots.mini_cheetah import robot as mini_cheetah_robot
+from arrl.sim.sim_robot import SimRobot
+
+# s: the fast schedule's way up from a trot and way down from walking on the nominal robot, seed 0
+# (docs/results/demo.md), with room for another machine's last digits
+FAST_UP_S, FAST_DOWN_S = 4.5, 5.0
+
+
+def test_a_graceful_stop_takes_the_time_asked_and_the_next_episode_its_own():
+    schedule = DeploymentSchedule(None, 0.02, stop_seconds=2.0)
+    schedule.stop(0.5)
+    for _ in range(25):
+        assert not schedule.stopped
+        schedule.update(0.0, 0.0)
+    assert schedule.stopped and schedule.weights.as_tuple() == (0.0, 0.0, 0.0)
+    schedule.reset()
+    assert schedule.stop_steps == 100  # its own 2 s again
+    with pytest.raises(ValueError, match="positive"):
+        schedule.stop(0.0)
+
+
+def test_one_stick_down_lets_an_asymmetric_robot_stand_up_where_two_do_not():
+    """Draw 0 of randomised:0.1 ends hands_back with one stick a hair above the floor."""
+    robot = SimRobot(robot_params("mini_cheetah"), ModelOptions(), "randomised:0.1")
+    paper = TransitionConfig()
+    both = run_once(robot, "biped", 0, paper)
+    assert not both["success"] and both["failed_phase"] == "hands_back"
+    one = run_once(robot, "biped", 0, replace(paper, squat_sticks=1))
+    assert both["duration"] == pytest.approx(7.0)  # fold, kneel and hands_back: 2.2 + 2.2 + 2.6 s
+    assert one["success"] and one["duration"] == pytest.approx(11.9)  # the paper schedule's whole stand-up
+    with pytest.raises(ValueError, match="squat_sticks"):
+        TransitionConfig(squat_sticks=3)
+
+
+def test_each_robot_names_its_schedules():
+    mini_cheetah = get_robot("mini_cheetah")
+    assert mini_cheetah.transition_named("paper") == TransitionConfig()  # the paper's, as shipped
+    fast = mini_cheetah.transition_named("fast")
+    assert fast.squat_sticks == 1 and fast.walk_stop_s < TransitionConfig().walk_stop_s
+    with pytest.raises(ValueError, match="no fast transition schedule"):
+        get_robot("go1").transition_named("fast")
+    with pytest.raises(ValueError, match="one of paper, fast"):
+        mini_cheetah.transition_named("slow")
+
+
+def test_the_mini_cheetah_ships_the_searched_fast_schedule():
+    shipped = Path(mini_cheetah_robot.__file__).with_name("transition_fast.json")
+    record = json.loads(shipped.read_text())
+    assert record["command"].startswith("arrl transition-search --robot mini_cheetah")
+    assert "--start motion --transition fast" in record["command"]
+    fast = get_robot("mini_cheetah").transition_named("fast")
+    assert all(getattr(fast, name) == value for name, value in record["transition"].items())
+
+
+def test_transition_trials_count_the_runs_from_motion(capsys):
+    """Up straight from a 0.5 m/s trot on the nominal robot, on the CLI and in Python alike."""
+    assert main(["transition-trials", "--transition", "fast", "--start", "motion", "--to", "biped",
+                 "--episodes", "1", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    up = printed["to biped"]
+    assert up["successes"] == up["runs"] == 1 and up["median_duration"] == up["max_duration"]
+    assert up["max_duration"] < FAST_UP_S
+    run = run_trials(TransitionTrialsConfig(transition="fast", start="motion", to="biped", episodes=1), progress=False)
+    assert run["runs"] == printed["runs"]  # the same seed, the same numbers
+
+
+def test_the_fast_way_down_starts_from_walking_and_ends_trotting():
+    down = run_trials(TransitionTrialsConfig(transition="fast", start="motion", to="quad", episodes=1), progress=False)
+    (run,) = down["runs"]
+    assert run["success"] and run["phases_met"] == run["phases"] == 6  # five phases, then trotting off
+    assert run["duration"] < FAST_DOWN_S
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["--robot", "go1", "--transition", "fast"], "no fast transition schedule"),
+    (["--profile", "nosuch"], "nosuch"),
+    (["--episodes", "0"], "--episodes"),
+    (["--start", "running"], "--start")])
+def test_transition_trials_refuse_bad_input_in_one_line(argv, problem, capsys):
+    assert main(["transition-trials", *argv]) == 2
+    err = capsys.readouterr().err
+    assert problem in err and err.strip().count("\n") == 0, err
