@@ -7,7 +7,13 @@ import pytest
 
 from arrl.cli.main import main
 from arrl.experiments.transition import TransitionRunConfig, run_transition
-from arrl.experiments.transition_search import FieldBounds, TransitionSearchConfig
+from arrl.experiments.transition_search import (
+    FieldBounds,
+    Scorer,
+    TransitionSearchConfig,
+    checkpoint_path,
+    run_transition_search,
+)
 from arrl.robots import get_robot
 from arrl.robots.go1 import robot as go1_robot
 
@@ -56,3 +62,36 @@ def test_the_go1_stands_up_and_gets_down_on_nominal_seed_0(to):
     result = run_transition(TransitionRunConfig(to=to, robot="go1", seed=0))
     assert result["success"], [(p["name"], p["met"]) for p in result["phases"]]
     assert result["min_com_margin"] > 0.01
+
+
+def test_a_killed_search_resumes_to_the_record_of_one_never_stopped(tmp_path, monkeypatch, capsys):
+    def argv(out, *more):
+        return ["transition-search", "--robot", "go1", "--to", "biped", "--field", "hands_back_ramp_s=2.0:2.6",
+                "--budget", "3", "--draws", "0", "--out", str(out), "--json", *more]
+
+    whole, killed = tmp_path / "whole.json", tmp_path / "killed.json"
+    assert main(argv(whole)) == 0 and not checkpoint_path(whole).exists()  # removed at the end
+    scored, runs = [], Scorer.runs
+
+    def dies_on_the_third_candidate(self, transition, *args, **kwargs):
+        scored.append(transition)
+        if len(scored) == 3:
+            raise KeyboardInterrupt
+        return runs(self, transition, *args, **kwargs)
+
+    config = TransitionSearchConfig(robot="go1", to="biped", fields=(FieldBounds("hands_back_ramp_s", 2.0, 2.6),),
+                                    budget=3, draws=0)
+    with monkeypatch.context() as patch:
+        patch.setattr(Scorer, "runs", dies_on_the_third_candidate)
+        with pytest.raises(KeyboardInterrupt):
+            run_transition_search(config, killed, progress=False)
+    assert checkpoint_path(killed).exists() and not killed.exists()
+    capsys.readouterr()
+    assert main(argv(killed)) == 2  # a checkpoint is not overwritten unasked
+    assert "--resume continues it" in capsys.readouterr().err
+    assert main(argv(killed, "--resume")) == 0
+    assert "resuming after candidate 2" in capsys.readouterr().err
+    a, b = json.loads(whole.read_text()), json.loads(killed.read_text())
+    assert a["history"] == b["history"] and a["transition"] == b["transition"] and a["fitness"] == b["fitness"]
+    assert not checkpoint_path(killed).exists()
+    assert main(argv(tmp_path / "none.json", "--resume")) == 2  # nothing to resume

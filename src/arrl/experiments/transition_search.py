@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import pickle
 import shlex
 import sys
 from dataclasses import asdict, dataclass, fields as dataclass_fields, replace
@@ -28,13 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.experiments.transition_trials import DIRECTIONS, MAX_DURATION, STARTS, run_once, summary
-from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
-from arrl.learning.rundir import atomic_write_bytes
-from arrl.model.builder import ModelOptions
-from arrl.modes.transition import TransitionConfig, TransitionPlan
 from arrl.envs.bipedal import walk_controller
 from arrl.experiments.demo import load_walker
+from arrl.experiments.transition_trials import DIRECTIONS, MAX_DURATION, STARTS, run_once, summary
+from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
+from arrl.learning.rundir import atomic_write_bytes, load_pickle
+from arrl.model.builder import ModelOptions
+from arrl.modes.transition import TransitionConfig, TransitionPlan
 from arrl.robots import DEFAULT_ROBOT, get_robot, robot_params
 from arrl.sim.profiles import get_profile
 from arrl.sim.sim_robot import SimRobot
@@ -189,10 +190,21 @@ class Scorer:
         return out
 
 
+def checkpoint_path(out: str | Path) -> Path:
+    """Where a search writing ``out`` keeps its state between candidates (removed when it ends)."""
+    out = Path(out)
+    return out.with_name(out.name + ".checkpoint.pkl")
+
+
 def run_transition_search(config: TransitionSearchConfig, out: str | Path | None = None,
-                          progress: bool = True) -> dict:
+                          progress: bool = True, resume: bool = False) -> dict:
     """Search, then write (``out``) and return the record: command, chosen fields, figures; a
-    line per candidate on stderr when ``progress``."""
+    line per candidate on stderr when ``progress``.
+
+    With ``out``, the optimiser and every candidate's figures are checkpointed after each
+    candidate (:func:`checkpoint_path`): a killed search loses at most the one it was running, and
+    ``resume`` continues it, to the same record as a search never stopped. A checkpoint left
+    there is refused without ``resume``, as is one of a search with other options."""
     params = robot_params(config.robot)
     base = get_robot(config.robot).transition_named(config.transition)
     names = [f.name for f in config.fields]
@@ -204,6 +216,19 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
     dt = scorer.nominal.dt
     n_runs = len(config.directions) * (1 + config.draws)
     history = []
+    identity = {**asdict(config), "fields": [str(f) for f in config.fields]}
+    checkpoint = None if out is None else checkpoint_path(out)
+    if checkpoint is not None and checkpoint.exists():
+        if not resume:
+            raise ValueError(f"{checkpoint} holds an unfinished search: --resume continues it, or remove it")
+        saved = load_pickle(checkpoint)
+        if saved.get("config") != identity:
+            raise ValueError(f"{checkpoint} is a search with other options; give its own, or remove it")
+        optimiser, history = saved["optimiser"], saved["history"]
+        if progress:
+            print(f"transition-search: resuming after candidate {len(history)}", file=sys.stderr, flush=True)
+    elif resume:
+        raise ValueError(f"nothing to resume: {checkpoint if checkpoint else 'a search without an output file'} does not exist")
 
     def score(values) -> tuple[float, list[dict] | None, str | None]:
         # refused candidates rank behind every one that ran: those outside the joint ranges by how
@@ -218,7 +243,7 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
         runs = scorer.runs(transition)
         return config.fitness(runs), runs, None
 
-    for i in range(config.budget):
+    for i in range(len(history), config.budget):
         values = optimiser.ask()
         fitness, runs, refused = score(values)
         optimiser.tell(fitness)
@@ -227,7 +252,11 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
                         "refused": refused})
         if progress:
             what = f"refused: {refused}" if refused else f"{ok}/{n_runs} succeeded"
+            if runs is not None and ok:
+                what += f", mean duration {np.mean([r['duration'] for r in runs if r['success']]):.2f} s"
             print(f"transition-search {i + 1}/{config.budget}: fitness {fitness:.4f}, {what}", file=sys.stderr, flush=True)
+        if checkpoint is not None:
+            atomic_write_bytes(checkpoint, pickle.dumps({"config": identity, "optimiser": optimiser, "history": history}))
     # the best told candidate or the optimiser's recommendation, whichever scores better
     best = min(history, key=lambda h: h["fitness"])
     chosen_values = np.array([best["fields"][n] for n in names])
@@ -249,17 +278,9 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
         "runs": runs or [],
         "candidates": len(history),
         "history": history,
-        "config": {**asdict(config), "fields": [str(f) for f in config.fields]},
+        "config": identity,
     }
     if out is not None:
         atomic_write_bytes(Path(out), (json.dumps(record, indent=2) + "\n").encode())  # a crash leaves no half file
+        checkpoint.unlink(missing_ok=True)
     return record
-
-
-@dataclass(frozen=True)
-class TransitionTrialsConfig:
-    """Options of ``arrl transition-trials``: one schedule run on many robots of one profile."""
-
-    robot: str = DEFAULT_ROBOT  # a name of arrl/robots/, or a robot folder's path
-    transition: str = "paper"  # the robot's schedule (arrl.robots.TRANSITIONS)
-    start: str = "stand"  # STARTS (r
