@@ -38,6 +38,17 @@ def test_the_demo_moves_in_the_gaits_it_is_given():
         DemoConfig(trot_on_gait="hop")
 
 
+def test_the_fast_transitions_switch_in_motion():
+    """Up straight from the trot (no stop), down straight from walking, in seconds, not the paper's 11.9 and 15.1."""
+    result = run_demo(DemoConfig(seed=0, walk_seconds=2.0, trot_on_seconds=1.0, transition="fast"))
+    phases = result["phases"]
+    assert result["success"], {name: phase["success"] for name, phase in phases.items()}
+    assert list(phases) == ["trot", "to_biped", "walk", "to_quad", "trot_on"]
+    assert phases["to_biped"]["duration"] < 3.0 and phases["to_quad"]["seconds"] < 3.5
+    with pytest.raises(ValueError, match="transition must be one of paper, fast"):
+        DemoConfig(transition="slow")
+
+
 def test_demo_writes_its_timeline_figure(tmp_path):
     figure = tmp_path / "timeline.png"
     result = run_demo(DemoConfig(seed=0, walk_seconds=2.0), figure=figure)

@@ -19,7 +19,7 @@ from arrl.sim.sim_robot import SimRobot
 
 # s: the fast schedule's way up from a trot and way down from walking on the nominal robot, seed 0
 # (docs/results/demo.md), with room for another machine's last digits
-FAST_UP_S, FAST_DOWN_S = 4.5, 5.0
+FAST_UP_S, FAST_DOWN_S = 2.5, 3.0  # measured 2.33 and 2.87
 
 
 def test_a_graceful_stop_takes_the_time_asked_and_the_next_episode_its_own():
@@ -91,7 +91,8 @@ def test_the_fast_way_down_starts_from_walking_and_ends_trotting():
     (["--robot", "go1", "--transition", "fast"], "no fast transition schedule"),
     (["--profile", "nosuch"], "nosuch"),
     (["--episodes", "0"], "--episodes"),
-    (["--start", "running"], "--start")])
+    (["--start", "running"], "--start"),
+    (["--policy", "runs/x"], "a policy walks only before the way down from motion")])
 def test_transition_trials_refuse_bad_input_in_one_line(argv, problem, capsys):
     assert main(["transition-trials", *argv]) == 2
     err = capsys.readouterr().err

@@ -106,13 +106,17 @@ def register_trials(subparsers) -> None:
     p.add_argument("--episodes", type=bounded(limits.EPISODES), default=10,
                    help=with_limit("runs per direction", limits.EPISODES))
     p.add_argument("--seed", type=bounded(limits.SEED), default=0, help=with_limit("the first run's seed", limits.SEED))
+    p.add_argument("--policy", metavar="RUN_DIR",
+                   help="with --start motion: walk before the way down with this training run's best policy "
+                        "(default: the robot's shipped theta' alone)")
     p.add_argument("--json", action="store_true", help="machine-readable output (every run's outcome too)")
     p.set_defaults(func=cmd_transition_trials)
 
 
 def cmd_transition_trials(args) -> int:
     config = TransitionTrialsConfig(robot=robot_or_default(args), transition=args.transition, start=args.start,
-                                    to=args.to, profile=args.profile, episodes=args.episodes, seed=args.seed)
+                                    to=args.to, profile=args.profile, episodes=args.episodes, seed=args.seed,
+                                    policy=args.policy)
     result = run_trials(config)
     if not args.json:
         result.pop("runs")

@@ -31,14 +31,14 @@ TROT_ON_S = 1.0  # s the robot must trot after the way down from motion
 
 
 def run_once(robot: SimRobot, to: str, seed: int, config: TransitionConfig, perturbation: float = 0.05,
-             start: str = "stand", walker=None) -> dict:
+             start: str = "stand", walker=None, policy=None) -> dict:
     """One transition on ``robot``: its episode (robot of the profile, start) drawn from ``seed``.
 
     ``start`` "stand": from the settled stance. "motion": the way up straight from trotting at
     :data:`MOTION_TROT_SPEED` for :data:`MOTION_LEAD_S`; the way down straight from walking for
-    :data:`MOTION_LEAD_S` under ``walker`` (a WalkController: the robot's theta' or a policy's),
-    its graceful stop counted in the duration, and the run succeeds only if the robot then trots
-    off for :data:`TROT_ON_S` without a fall.
+    :data:`MOTION_LEAD_S` under ``walker`` (a WalkController with its theta') and ``policy`` (its
+    residual; None: theta' alone), its graceful stop counted in the duration, and the run succeeds
+    only if the robot then trots off for :data:`TROT_ON_S` without a fall.
     """
     rng = np.random.default_rng(seed)
     robot.new_episode(rng)
@@ -54,7 +54,7 @@ def run_once(robot: SimRobot, to: str, seed: int, config: TransitionConfig, pert
         else:
             if walker is None:
                 raise ValueError("the way down from motion needs a walking controller")
-            modes = [Walk(walker, None, "lead", MOTION_LEAD_S), Kneel("transition", None, config),
+            modes = [Walk(walker, policy, "lead", MOTION_LEAD_S), Kneel("transition", policy, config),
                      Trot("trot_on", MOTION_TROT_SPEED, None, TROT_ON_S, after="transition")]
         machine = ModeMachine(robot, modes, stop_on_failure=True)
         results = machine.run()
@@ -100,6 +100,9 @@ class TransitionTrialsConfig:
     episodes: int = 10  # runs per direction, seeds seed .. seed + episodes - 1
     seed: int = 0  # the first run's seed
     perturbation: float = 0.05  # rad, U(+-) on every joint of each run's start
+    # a training run folder: the way down from motion walks with its best policy and theta' (None:
+    # the robot's shipped theta' alone)
+    policy: str | None = None
 
     def __post_init__(self):
         get_robot(self.robot).transition_named(self.transition)
@@ -108,6 +111,8 @@ class TransitionTrialsConfig:
         if self.to not in DIRECTIONS:
             raise ValueError(f"to must be one of {', '.join(DIRECTIONS)}, got {self.to!r}")
         get_profile(self.profile)
+        if self.policy is not None and (self.start != "motion" or "quad" not in DIRECTIONS[self.to]):
+            raise ValueError("a policy walks only before the way down from motion (--start motion, --to quad or both)")
         if self.episodes < 1 or self.seed < 0 or self.perturbation < 0:
             raise ValueError("need episodes >= 1, seed >= 0 and perturbation >= 0")
 
@@ -118,15 +123,18 @@ def run_trials(config: TransitionTrialsConfig, progress: bool = True) -> dict:
     params = robot_params(config.robot)
     transition = get_robot(config.robot).transition_named(config.transition)
     robot = SimRobot(params, ModelOptions(), config.profile)
-    walker = None
+    walker = policy = None
+    walking = "theta' alone"
     if config.start == "motion" and "quad" in DIRECTIONS[config.to]:
-        env_config, theta, _, _ = load_walker(robot=config.robot)
+        env_config, theta, policy, source = load_walker(config.policy, robot=config.robot)
         walker = walk_controller(env_config, theta)
-    out = {"robot": params.name, "transition": config.transition, "start": config.start, "profile": config.profile}
+        walking = source["source"] if config.policy else f"{source['source']} alone"
+    out = {"robot": params.name, "transition": config.transition, "start": config.start, "profile": config.profile,
+           "walking": walking}
     runs = []
     for to in DIRECTIONS[config.to]:
         for seed in range(config.seed, config.seed + config.episodes):
-            run = run_once(robot, to, seed, transition, config.perturbation, config.start, walker)
+            run = run_once(robot, to, seed, transition, config.perturbation, config.start, walker, policy)
             runs.append(run)
             if progress:
                 what = "ok" if run["success"] else f"FAILED in {run['failed_phase']}"
