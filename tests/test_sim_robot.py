@@ -40,6 +40,30 @@ def test_latency_k_delays_the_executed_command_by_exactly_k_steps(k):
         np.testing.assert_allclose(executed, expected, atol=1e-12)
 
 
+def test_under_latency_a_commands_gains_reach_the_joints_with_its_targets():
+    """A switch from position mode to torque mode (the MPC after a transition): for the k steps
+    the old commands still run, the joints keep their gains; a torque command is never played
+    through position gains, nor a position command through zero ones."""
+    from arrl.model.interface import LegCommand
+
+    k = 2
+    robot = _robot(latency_steps=k)
+    position = LegCommand(_targets(1), np.full(12, KP), np.full(12, 1.0))
+    torque = LegCommand(np.zeros((10, 12)), np.zeros(12), np.full(12, 0.5), tau_ff=np.full((10, 12), 3.0))
+    for _ in range(k + 1):
+        robot.send(position)
+    for j in range(k + 1):
+        robot.send(torque)
+        kp, kd = robot.sim.gains
+        executed = robot.sim.data.ctrl[:12]
+        if j < k:  # still the position commands, under their own gains
+            assert kp.tolist() == [KP] * 12 and kd.tolist() == [1.0] * 12
+            np.testing.assert_allclose(executed, KP * _targets(1)[-1], atol=1e-12)
+        else:  # the torque command, under its own
+            assert kp.tolist() == [0.0] * 12 and kd.tolist() == [0.5] * 12
+            np.testing.assert_allclose(executed, 3.0, atol=1e-12)
+
+
 def test_imu_bias_shifts_the_observed_angles_and_rates_by_that_bias():
     bias = np.array([0.01, 0.03, -0.02, 0.1, -0.2, 0.05])
     robot = _robot(imu_bias=bias)

@@ -10,7 +10,8 @@ on everything that reads the robot:
   offsets and noise on the joint angles;
 - :meth:`send`: joint targets are met by joints whose encoders read ``q + offset``, so the
   physical joint settles at ``q_des - offset``; with a latency of k policy steps the command
-  sent now is executed k steps later (the robot holds its earlier commands meanwhile);
+  sent now, its gains with it, is executed k steps later (the robot holds its earlier commands
+  meanwhile);
 - a push: a force of ``push_impulse / PUSH_SECONDS`` on the torso, horizontal, in the draw's
   direction, over the commands that start in ``[push_time, push_time + PUSH_SECONDS)`` after
   the episode's first command.
@@ -59,6 +60,9 @@ class SimRobot:
         self._queue: deque = deque()
         self._commanded_gains: tuple[np.ndarray, np.ndarray] | None = None
         self._commanded_bytes: tuple[bytes, bytes] | None = None  # the gains above, to compare a command's fast
+        # (kp, kd) the commanded gains become in the joints, and those the joints apply now: with
+        # latency a command's gains reach the joints with its targets, k steps after it was sent
+        self._applied_gains = self._gains_in_joints = self.sim.gains
         self._set_draw(ProfileDraw.identity(self._n_bodies))
         self._start_episode()
 
@@ -131,11 +135,20 @@ class SimRobot:
 
     # --- the leg-controller interface -------------------------------------------------------
     def set_gains(self, kp, kd) -> None:
-        """Commanded PD gains; the joints apply them times the draw's gain mismatch."""
+        """Commanded PD gains; the joints apply them times the draw's gain mismatch, from now on."""
+        self._command_gains(kp, kd)
+        self._apply_gains(self._applied_gains)
+
+    def _command_gains(self, kp, kd) -> None:
+        """Record commanded gains and what the joints make of them, without applying them yet."""
         kp, kd = np.asarray(kp, float), np.asarray(kd, float)
         self._commanded_gains = (np.broadcast_to(kp, (12,)).copy(), np.broadcast_to(kd, (12,)).copy())
         self._commanded_bytes = (self._commanded_gains[0].tobytes(), self._commanded_gains[1].tobytes())
-        self.sim.set_gains(kp * self.draw.kp_scale, kd * self.draw.kd_scale)
+        self._applied_gains = (kp * self.draw.kp_scale, kd * self.draw.kd_scale)
+
+    def _apply_gains(self, gains) -> None:
+        self.sim.set_gains(*gains)
+        self._gains_in_joints = gains
 
     def read(self) -> RobotReading:
         """What the sensors report now (:meth:`read_state`), as a reading with that state as its estimate."""
@@ -149,26 +162,32 @@ class SimRobot:
         The targets are in encoder coordinates (what the controllers see); with latency k the
         rows executed now are those sent k steps ago (the held command before the first ones).
         """
+        k = self.latency_steps
         if isinstance(command, LegCommand):
             held = self._commanded_bytes
             kp, kd = np.asarray(command.kp, float), np.asarray(command.kd, float)
             # byte-equal gains are the held ones (a robot's leg controller takes gains as sent)
             if held is None or kp.shape != (12,) or kp.tobytes() != held[0] or kd.shape != (12,) or kd.tobytes() != held[1]:
-                self.set_gains(kp, kd)
+                # with latency the new gains travel with their command: they reach the joints with it
+                self._command_gains(kp, kd) if k else self.set_gains(kp, kd)
             targets, qd_des, tau_ff = command.q_des, command.qd_des, command.tau_ff
         else:
             targets, qd_des, tau_ff = command, 0.0, 0.0
         targets = np.asarray(targets, float)
         if self._encoder_offset is not None:
             targets = targets - self._encoder_offset
-        ctrl = self.sim.position_targets_to_ctrl(targets, qd_des, tau_ff)
-        k = self.latency_steps
         if k:
+            gains = self._applied_gains
+            ctrl = gains[0] * targets + gains[1] * np.asarray(qd_des) + tau_ff  # the leg controller's law
             if not self._queue:  # the robot holds its last command until the first delayed one lands
                 held = np.broadcast_to(self.sim.data.ctrl[: ctrl.shape[1]], ctrl.shape).copy()
-                self._queue.extend([held] * k)
-            self._queue.append(ctrl)
-            ctrl = self._queue.popleft()
+                self._queue.extend([(held, self._gains_in_joints)] * k)
+            self._queue.append((ctrl, gains))
+            ctrl, gains = self._queue.popleft()
+            if gains is not self._gains_in_joints:
+                self._apply_gains(gains)
+        else:
+            ctrl = self.sim.position_targets_to_ctrl(targets, qd_des, tau_ff)
         if self._push_ticks is not None:
             start, end = self._push_ticks
             pushing = start <= self._ticks_sent < end

@@ -148,6 +148,11 @@ class Simulator:
         self.model.actuator_biasprm[:N_JOINTS, 1] = -kp
         self.model.actuator_biasprm[:N_JOINTS, 2] = self._emf - kd
 
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kd) the joints apply now, copies."""
+        return self._gains.kp.copy(), self._gains.kd.copy()
+
     def command(self, q_des, qd_des=0.0, tau_ff=0.0, kp=None, kd=None) -> None:
         """Leg-controller command, held over the following ticks until the next one."""
         if kp is not None or kd is not None:
