@@ -121,5 +121,4 @@ def cmd_transition_trials(args) -> int:
     if not args.json:
         result.pop("runs")
     emit(result, args.json, title=f"{args.transition} transitions on {args.profile}")
-    return 0 if all(r["success"] for r in result.get("runs", [])) and all(
-        v["successes"] == v["runs"] for k, v in result.items() if k.startswith("to ")) else 1
+    return 0 if all(v["successes"] == v["runs"] for k, v in result.items() if k.startswith("to ")) else 1

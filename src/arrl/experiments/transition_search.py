@@ -29,9 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
-from arrl.envs.bipedal import walk_controller
-from arrl.experiments.demo import load_walker
-from arrl.experiments.transition_trials import DIRECTIONS, MAX_DURATION, STARTS, run_once, summary
+from arrl.experiments.transition_trials import (
+    DIRECTIONS,
+    MAX_DURATION,
+    check_run_options,
+    motion_walker,
+    run_once,
+    summary,
+)
 from arrl.learning.optimisers import OPTIMISERS, ThetaOptimiser
 from arrl.learning.rundir import atomic_write_bytes, load_pickle
 from arrl.model.builder import ModelOptions
@@ -96,11 +101,7 @@ class TransitionSearchConfig:
     transition: str = "paper"  # the robot's schedule (arrl.robots.TRANSITIONS) the search starts from
 
     def __post_init__(self):
-        get_robot(self.robot).transition_named(self.transition)
-        if self.start not in STARTS:
-            raise ValueError(f"start must be one of {', '.join(STARTS)}, got {self.start!r}")
-        if self.to not in DIRECTIONS:
-            raise ValueError(f"to must be one of {', '.join(DIRECTIONS)}, got {self.to!r}")
+        check_run_options(self.robot, self.transition, self.start, self.to)
         if not self.fields:
             raise ValueError("give at least one searched field (NAME=LOW:HIGH)")
         names = [f.name for f in self.fields]
@@ -170,10 +171,8 @@ class Scorer:
         self.config = config
         self.nominal = SimRobot(params, ModelOptions(), "nominal")
         self.randomised = SimRobot(params, ModelOptions(), config.profile) if config.draws else None
-        self.walker = None  # the way down from motion walks first: the robot's shipped theta'
-        if config.start == "motion" and "quad" in config.directions:
-            env_config, theta, _, _ = load_walker(robot=config.robot)
-            self.walker = walk_controller(env_config, theta)
+        # the way down from motion walks first: the robot's shipped theta'
+        self.walker, _, _ = motion_walker(config.robot, config.start, config.to)
 
     def runs(self, transition: TransitionConfig, nominal_seeds=(0,), draw_seeds=None) -> list[dict]:
         c = self.config

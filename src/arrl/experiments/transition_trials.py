@@ -30,6 +30,25 @@ MOTION_LEAD_S = 1.5  # s of trotting (up) or walking (down) before the transitio
 TROT_ON_S = 1.0  # s the robot must trot after the way down from motion
 
 
+def check_run_options(robot: str, transition: str, start: str, to: str) -> None:
+    """ValueError unless the robot has the schedule and ``start`` and ``to`` are known."""
+    get_robot(robot).transition_named(transition)
+    if start not in STARTS:
+        raise ValueError(f"start must be one of {', '.join(STARTS)}, got {start!r}")
+    if to not in DIRECTIONS:
+        raise ValueError(f"to must be one of {', '.join(DIRECTIONS)}, got {to!r}")
+
+
+def motion_walker(robot: str, start: str, to: str, policy_run: str | None = None):
+    """(walker, policy, what walks) for the way down from motion; (None, None, "theta' alone") where
+    no run walks first. The walker holds the run's theta' (``policy_run``) or the robot's shipped one."""
+    if start != "motion" or "quad" not in DIRECTIONS[to]:
+        return None, None, "theta' alone"
+    env_config, theta, policy, source = load_walker(policy_run, robot=robot)
+    what = source["source"] if policy_run else f"{source['source']} alone"
+    return walk_controller(env_config, theta), policy, what
+
+
 def run_once(robot: SimRobot, to: str, seed: int, config: TransitionConfig, perturbation: float = 0.05,
              start: str = "stand", walker=None, policy=None) -> dict:
     """One transition on ``robot``: its episode (robot of the profile, start) drawn from ``seed``.
@@ -105,11 +124,7 @@ class TransitionTrialsConfig:
     policy: str | None = None
 
     def __post_init__(self):
-        get_robot(self.robot).transition_named(self.transition)
-        if self.start not in STARTS:
-            raise ValueError(f"start must be one of {', '.join(STARTS)}, got {self.start!r}")
-        if self.to not in DIRECTIONS:
-            raise ValueError(f"to must be one of {', '.join(DIRECTIONS)}, got {self.to!r}")
+        check_run_options(self.robot, self.transition, self.start, self.to)
         get_profile(self.profile)
         if self.policy is not None and (self.start != "motion" or "quad" not in DIRECTIONS[self.to]):
             raise ValueError("a policy walks only before the way down from motion (--start motion, --to quad or both)")
@@ -123,12 +138,7 @@ def run_trials(config: TransitionTrialsConfig, progress: bool = True) -> dict:
     params = robot_params(config.robot)
     transition = get_robot(config.robot).transition_named(config.transition)
     robot = SimRobot(params, ModelOptions(), config.profile)
-    walker = policy = None
-    walking = "theta' alone"
-    if config.start == "motion" and "quad" in DIRECTIONS[config.to]:
-        env_config, theta, policy, source = load_walker(config.policy, robot=config.robot)
-        walker = walk_controller(env_config, theta)
-        walking = source["source"] if config.policy else f"{source['source']} alone"
+    walker, policy, walking = motion_walker(config.robot, config.start, config.to, config.policy)
     out = {"robot": params.name, "transition": config.transition, "start": config.start, "profile": config.profile,
            "walking": walking}
     runs = []
