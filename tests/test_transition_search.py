@@ -1,6 +1,7 @@
 """The transition-schedule search (``arrl transition-search``) and the Go1's searched transitions."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -48,6 +49,24 @@ def test_the_search_config_refuses_what_it_cannot_run():
         TransitionSearchConfig(robot="go1", fields=(FieldBounds("k_start", 0.4, 0.5),) * 2)
     with pytest.raises(ValueError, match="below one failed run"):
         TransitionSearchConfig(robot="go1", fields=(FieldBounds("k_start", 0.4, 0.5),), duration_weight=1.0)
+
+
+def test_a_success_over_max_seconds_counts_as_failing_by_its_excess():
+    def run(duration, success=True):
+        return {"success": success, "phases_met": 4 if success else 2, "phases": 4, "duration": duration,
+                "min_com_margin": 0.05}
+
+    fields = (FieldBounds("k_start", 0.4, 0.5),)
+    free = TransitionSearchConfig(robot="go1", fields=fields, duration_weight=0.01, margin_weight=0.0)
+    held = replace(free, max_seconds=3.0)
+    runs = [run(2.5), run(3.25), run(4.5), run(2.0, success=False)]
+    # 0.5 of a failed run for the half-way failure; 0.25 s over, then a whole failed run for 1.5 s over
+    assert free.fitness(runs) == pytest.approx(0.5 + 0.01 * 3.0625)
+    assert held.fitness(runs) == pytest.approx(0.5 + 0.25 + 1.0 + 0.01 * 3.0625)
+    assert held.fitness([run(2.9)]) == free.fitness([run(2.9)])
+    assert "--max-seconds 3" in held.command("x.json") and "--max-seconds" not in free.command("x.json")
+    with pytest.raises(ValueError, match="max_seconds"):
+        replace(free, max_seconds=0.0)
 
 
 def test_the_go1_ships_the_searched_schedule():

@@ -70,6 +70,9 @@ def register_search(subparsers) -> None:
                    help="fitness per s of mean duration (a failed run weighs 1)")
     p.add_argument("--margin-weight", type=bounded(limits.Limit(0.0, 1.0 / MARGIN_CLIP)), default=1.0,
                    help="fitness per m of the smallest CoM margin, subtracted")
+    p.add_argument("--max-seconds", type=bounded(limits.Limit(0.1, MAX_DURATION, "s")), default=None,
+                   help="a run that succeeds but lasts longer counts as failing by its excess (1 s over: one "
+                        "failed run); default: no limit")
     p.add_argument("--out", required=True, help="the schedule file to write (.json); the search checkpoints "
                                                 "beside it (OUT.checkpoint.pkl) until it ends")
     p.add_argument("--resume", action="store_true", help="continue the killed search whose checkpoint is beside --out")
@@ -84,7 +87,8 @@ def cmd_transition_search(args) -> int:
                                     fields=tuple(FieldBounds.parse(f) for f in args.field), budget=args.budget,
                                     seed=args.seed, optimiser=args.optimiser, sigma=args.sigma, draws=args.draws,
                                     profile=args.profile, start=args.start, transition=args.transition,
-                                    duration_weight=args.duration_weight, margin_weight=args.margin_weight)
+                                    duration_weight=args.duration_weight, margin_weight=args.margin_weight,
+                                    max_seconds=args.max_seconds)
     record = run_transition_search(config, out, resume=args.resume)
     emit({k: record[k] for k in ("command", "transition", "fitness", "figures")}, args.json,
          title=f"transition search on the {record['robot']}")

@@ -99,6 +99,9 @@ class TransitionSearchConfig:
     margin_weight: float = 1.0  # fitness per m of the smallest CoM margin (subtracted)
     start: str = "stand"  # STARTS: each run from the settled stance, or from motion (run_once)
     transition: str = "paper"  # the robot's schedule (arrl.robots.TRANSITIONS) the search starts from
+    # s; a run that succeeds but lasts longer counts as failing by its excess (1 s over: one failed
+    # run), so the search holds every run, not only the mean, within it; None: no limit
+    max_seconds: float | None = None
 
     def __post_init__(self):
         check_run_options(self.robot, self.transition, self.start, self.to)
@@ -117,6 +120,8 @@ class TransitionSearchConfig:
             get_profile(self.profile)
         if self.perturbation < 0 or self.duration_weight < 0 or self.margin_weight < 0:
             raise ValueError("perturbation, duration_weight and margin_weight must be >= 0")
+        if self.max_seconds is not None and not 0 < self.max_seconds <= MAX_DURATION:
+            raise ValueError(f"max_seconds must be in (0, {MAX_DURATION:g}] s, got {self.max_seconds}")
         # the scale of the fitness: a success's score must stay below one failed run's
         if self.duration_weight * MAX_DURATION + self.margin_weight * MARGIN_CLIP >= FAILED_RUN:
             raise ValueError(f"duration_weight * {MAX_DURATION:g} s + margin_weight * {MARGIN_CLIP:g} m must stay "
@@ -134,14 +139,20 @@ class TransitionSearchConfig:
         words += ["--budget", str(self.budget), "--seed", str(self.seed), "--optimiser", self.optimiser,
                   "--sigma", f"{self.sigma:g}", "--draws", str(self.draws), "--profile", self.profile,
                   "--start", self.start, "--transition", self.transition,
-                  "--duration-weight", f"{self.duration_weight:g}", "--margin-weight", f"{self.margin_weight:g}",
-                  "--out", str(out)]
+                  "--duration-weight", f"{self.duration_weight:g}", "--margin-weight", f"{self.margin_weight:g}"]
+        if self.max_seconds is not None:
+            words += ["--max-seconds", f"{self.max_seconds:g}"]
+        words += ["--out", str(out)]
         return shlex.join(words)
 
     def fitness(self, runs: list[dict]) -> float:
-        """Lower is better: failures first (the fraction of phases each failed run missed), then
-        the mean duration and the smallest CoM margin of the runs."""
+        """Lower is better: failures first (the fraction of phases each failed run missed, and
+        each success's seconds over ``max_seconds``), then the mean duration and the smallest CoM
+        margin of the runs."""
         missed = sum(FAILED_RUN * (1.0 - r["phases_met"] / r["phases"]) for r in runs if not r["success"])
+        if self.max_seconds is not None:
+            missed += sum(FAILED_RUN * min(1.0, r["duration"] - self.max_seconds)
+                          for r in runs if r["success"] and r["duration"] > self.max_seconds)
         duration = float(np.mean([r["duration"] for r in runs]))
         margin = min(r["min_com_margin"] for r in runs)
         return missed + self.duration_weight * duration - self.margin_weight * max(-MARGIN_CLIP, min(MARGIN_CLIP, margin))
@@ -253,6 +264,9 @@ def run_transition_search(config: TransitionSearchConfig, out: str | Path | None
             what = f"refused: {refused}" if refused else f"{ok}/{n_runs} succeeded"
             if runs is not None and ok:
                 what += f", mean duration {np.mean([r['duration'] for r in runs if r['success']]):.2f} s"
+                if config.max_seconds is not None:
+                    within = sum(r["success"] and r["duration"] <= config.max_seconds for r in runs)
+                    what += f", {within} within {config.max_seconds:g} s"
             print(f"transition-search {i + 1}/{config.budget}: fitness {fitness:.4f}, {what}", file=sys.stderr, flush=True)
         if checkpoint is not None:
             atomic_write_bytes(checkpoint, pickle.dumps({"config": identity, "optimiser": optimiser, "history": history}))
