@@ -30,7 +30,7 @@ import numpy as np
 
 from arrl.controllers.gaits import GAITS, GaitGenerator, GaitGeometry, GaitShape, check_gait
 from arrl.model.attitude import rpy_rates_scalar
-from arrl.model.params import JOINT_NAMES, RobotParams
+from arrl.model.params import JOINT_KINDS, JOINT_NAMES, LEG_NAMES, RobotParams
 from arrl.robots import DEFAULT_PARAMS
 
 __all__ = [
@@ -49,6 +49,7 @@ FRONT_INDEX = STATE_JOINT_INDEX[:4]  # FR_abad, FL_abad, FR_hip, FL_hip
 FRONT_KNEE_INDEX = np.array([JOINT_NAMES.index("FR_knee"), JOINT_NAMES.index("FL_knee")])
 HIND_INDEX = np.array([JOINT_NAMES.index(n) for n in ("RR_hip", "RR_knee", "RL_hip", "RL_knee")])  # gait columns
 _HIND_STATE_TO_GAIT = np.array([0, 2, 1, 3])  # (RR_hip, RL_hip, RR_knee, RL_knee) -> gait columns
+_NO_FRONT_TARGET = (None,) * len(FRONT_INDEX)  # no additive residual on the front joints
 
 ORIGINAL_TICKS_PER_SECOND = 500.0  # the original's omega was in rad per 2 ms tick: [0, 0.03] = [0, 15] rad/s
 
@@ -323,25 +324,29 @@ class BaseController:
         if front_residual is not None:
             increment = [u + r for u, r in zip(increment, np.asarray(front_residual, float).tolist())]
         if self.config.front_reference == "measured":
-            front = [q + u for q, u in zip(state.q[FRONT_INDEX].tolist(), increment)]
+            reference = [q + u for q, u in zip(state.q[FRONT_INDEX].tolist(), increment)]
         else:
             limit, leak = self.config.front_offset_limit, self.config.front_leak
-            front = [rest + min(max(leak * offset + u, -limit), limit)  # x first: NaN propagates as in NumPy
-                     for rest, offset, u in zip(self._front_rest_f, self._front_offset, increment)]
-        reference = front
-        if front_target is not None:
-            front = [f + t for f, t in zip(front, np.asarray(front_target, float).tolist())]
+            reference = [rest + _clip(leak * offset + u, -limit, limit)
+                         for rest, offset, u in zip(self._front_rest_f, self._front_offset, increment)]
+        extras = _NO_FRONT_TARGET if front_target is None else np.asarray(front_target, float).tolist()
+        # front joint by joint, in one pass: this step's target (the reference plus the additive
+        # residual) and what the next step builds on (the reference without this step's residual),
+        # both bounded to the target range; the hips' unbounded targets lead the knees
+        front, offset, hips, hit = [], [], [], self._constant_hit
+        for rest, ref, extra, lo, hi in zip(self._front_rest_f, reference, extras, self._front_low_f, self._front_high_f):
+            target = ref if extra is None else ref + extra
+            hit = hit or target <= lo or target >= hi
+            front.append(_clip(target, lo, hi))
+            offset.append(_clip(ref, lo, hi) - rest)
+            hips.append(target)
+        self._front_offset = offset
         # front knees follow the front hips (the original's piecewise-linear law)
-        knees = [_KNEE_SLOPE_UPPER * hip if hip > _KNEE_BREAK_HIP else _KNEE_SLOPE_LOWER * hip + _KNEE_OFFSET_LOWER
-                 for hip in front[2:]]
-        hit = self._constant_hit or _reaches(front, self._front_low_f, self._front_high_f) \
-            or _reaches(knees, self._knee_low_f, self._knee_high_f)
-        front = _clipped(front, self._front_low_f, self._front_high_f)
-        knees = _clipped(knees, self._knee_low_f, self._knee_high_f)
-        # what the next step builds on: what was sent, or with the additive residual the reference
-        # without this step's residual, bounded like the targets
-        bounded = front if front_target is None else _clipped(reference, self._front_low_f, self._front_high_f)
-        self._front_offset = [b - rest for b, rest in zip(bounded, self._front_rest_f)]
+        knees = []
+        for hip, lo, hi in zip(hips[2:], self._knee_low_f, self._knee_high_f):
+            knee = _KNEE_SLOPE_UPPER * hip if hip > _KNEE_BREAK_HIP else _KNEE_SLOPE_LOWER * hip + _KNEE_OFFSET_LOWER
+            hit = hit or knee <= lo or knee >= hi
+            knees.append(_clip(knee, lo, hi))
         # front legs and hind abductions: one row for the whole step
         row = self._row
         row[FRONT_INDEX] = front
@@ -350,19 +355,27 @@ class BaseController:
         hind = self._gait.targets(n_ticks) if self._gait else self._hind_stance
         if hind_offset is not None:
             hind = hind + np.asarray(hind_offset, float)[_HIND_STATE_TO_GAIT]
-        hit = hit or bool((hind <= self._hind_low).any() or (hind >= self._hind_high).any())
+        # count_nonzero: a fraction of .any()'s cost on a small mask
+        hind_hit = bool(np.count_nonzero(hind <= self._hind_low) or np.count_nonzero(hind >= self._hind_high))
+        if hind_hit:  # the clip changes only targets at or past a bound
+            hind = np.minimum(np.maximum(hind, self._hind_low), self._hind_high)
         targets = np.empty((n_ticks, len(JOINT_NAMES)))
         targets[:] = row
-        targets[:, HIND_INDEX] = np.minimum(np.maximum(hind, self._hind_low), self._hind_high)
-        self.limit_hit = hit
+        _hind_joints(targets)[:] = hind.reshape(-1, 2, 2)
+        self.limit_hit = hit or hind_hit
         return targets
 
 
-def _reaches(values: list[float], low: list[float], high: list[float]) -> bool:
-    """Any value at or past its bound (NaN reaches none, as NumPy's comparisons)."""
-    return any(v <= lo or v >= hi for v, lo, hi in zip(values, low, high))
+def _clip(value: float, low: float, high: float) -> float:
+    """min(max(value, low), high) on floats for low < high, without the builtins' call cost (NaN stays NaN)."""
+    return low if value < low else high if value > high else value
 
 
-def _clipped(values: list[float], low: list[float], high: list[float]) -> list[float]:
-    """np.minimum(np.maximum(values, low), high) on floats (NaN stays NaN)."""
-    return [min(max(v, lo), hi) for v, lo, hi in zip(values, low, high)]
+def _hind_joints(targets: np.ndarray) -> np.ndarray:
+    """The hind hips and knees of targets (n, 12) as a writable view (n, 2, 2), gait column order:
+    the joints come three per leg, the hind legs last, hip and knee each leg's last two (a view
+    instead of the fancy index HIND_INDEX, which copies)."""
+    return targets.reshape(len(targets), len(LEG_NAMES), len(JOINT_KINDS))[:, 2:, 1:]
+
+
+assert np.array_equal(_hind_joints(np.arange(len(JOINT_NAMES))[None]).ravel(), HIND_INDEX)
