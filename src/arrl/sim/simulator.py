@@ -234,16 +234,20 @@ class Simulator:
     def floor_contacts(self) -> np.ndarray:
         """Bool per geom: touching the floor now."""
         touching = np.zeros(self.model.ngeom, bool)
-        touching[self._floor_partners()] = True
+        touching[list(self._floor_partners())] = True
         return touching
 
-    def _floor_partners(self) -> list[int]:
-        """The geoms touching the floor now."""
+    def _floor_partners(self):
+        """The geoms touching the floor now, one by one (a generator: the read-out walks them once)."""
         d = self.data
         if not d.ncon:
-            return []
+            return
         floor = self._floor
-        return [b if a == floor else a for a, b in d.contact.geom.tolist() if a == floor or b == floor]
+        for a, b in d.contact.geom.tolist():
+            if a == floor:
+                yield b
+            elif b == floor:
+                yield a
 
     def _contact_flags(self) -> tuple[list[bool], bool]:
         """Floor contact of the four feet then the two sticks, and whether a fall geom touches."""
@@ -265,6 +269,7 @@ class Simulator:
         rot = self._trunk_xmat.reshape(3, 3).copy()
         omega_body = qvel[3:6]  # free joint: angular velocity in the body frame
         flags, fallen = self._contact_flags()
+        contact = np.array(flags)  # feet then sticks: one array, two views
         n_feet = len(LEG_NAMES)
         return RobotState(
             time=self.data.time,
@@ -273,14 +278,14 @@ class Simulator:
             base_rot=rot,
             rpy=np.array(rpy_scalar(rot.tolist())),
             base_vel=qvel[:3],
-            omega_world=rot @ omega_body,
+            omega_world=rot.dot(omega_body),  # the BLAS gemv of rot @ omega_body, without matmul's dispatch
             omega_body=omega_body,
             q=qpos[7:],
             qd=qvel[6:],
             tau=self._qfrc_actuator[6:].copy(),
             foot_pos=self._site_xpos.take(self._foot_sites, axis=0),
-            foot_contact=np.array(flags[:n_feet]),
-            stick_contact=np.array(flags[n_feet:]),
+            foot_contact=contact[:n_feet],
+            stick_contact=contact[n_feet:],
             fallen=fallen,
             finite=not self.diverged(),
             bias_torque=self._qfrc_bias[6:].copy(),
