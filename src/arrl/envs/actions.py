@@ -9,6 +9,8 @@ action box's business (the residual clips them, as SB3's agents expect).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -20,8 +22,9 @@ def checked_action(action, space) -> np.ndarray:
         raise ValueError(f"action must be {space.shape[0]} numbers, got {action!r}") from None
     if array.shape != space.shape:
         raise ValueError(f"action must have shape {space.shape}, got {array.shape}")
-    # a finite sum means every entry is finite (one pass on the hot path); only a non-finite one is looked into
-    if not np.isfinite(array.sum()) and not np.all(np.isfinite(array)):
+    # a finite sum means every entry is finite (one pass on the hot path, on Python floats: a NumPy
+    # reduction costs more than the whole sum of eight numbers); only a non-finite one is looked into
+    if not math.isfinite(sum(array.ravel().tolist())) and not np.all(np.isfinite(array)):
         bad = np.flatnonzero(~np.isfinite(array)).tolist()
         raise ValueError(f"action must be finite, got non-finite entries at {bad}: {array.tolist()}")
     return array

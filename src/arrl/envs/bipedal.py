@@ -30,6 +30,7 @@ definition of the MDP; its config's checks sit beside the fields they check.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import gymnasium as gym
@@ -188,11 +189,18 @@ def reward_terms(config: BipedalWalkConfig, state, x_start: float, action, limit
     c = config
     return {
         "height": c.height_weight * state.height,
-        "front_action": -c.front_action_weight * float(np.abs(action[:4]).max()),
+        "front_action": -c.front_action_weight * _abs_max(action[:4]),
         "distance": c.distance_weight * (float(state.base_pos[0]) - x_start),
         "cost_l": -c.limit_cost * limit_hit,
         "alive": c.alive_bonus,
     }
+
+
+def _abs_max(values) -> float:
+    """float(np.abs(values).max()) on Python floats (a NumPy reduction costs more than four
+    comparisons): NaN if any value is NaN, as NumPy's max."""
+    magnitudes = [abs(v) for v in np.asarray(values, float).tolist()]
+    return math.nan if math.isnan(sum(magnitudes)) else max(magnitudes)
 
 
 class BipedalWalkEnv(gym.Env):

@@ -168,8 +168,9 @@ class DeploymentSchedule:
 
     def update(self, pitch_error: float, pitch_error_rate: float) -> Weights:
         """This step's weights from the measured e_pitch (rad) and d e_pitch / dt (rad/s)."""
-        self._errors.append(abs(pitch_error))
-        self._rates.append(abs(pitch_error_rate))
+        if self.config is not None:  # the gate's running means (direct deployment has no gate)
+            self._errors.append(abs(pitch_error))
+            self._rates.append(abs(pitch_error_rate))
         if self.stopping:
             # the gait and the residual fade over the first half, then the PD balance over the second:
             # the robot keeps balancing while its legs come to rest

@@ -17,6 +17,7 @@ starts the graceful stop (section III-E), after which the robot stands on the st
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,7 +183,9 @@ class WalkController:
             phase = 2 * np.pi * gait.tick_in_cycle / max(gait.cycle_ticks, 1) if gait is not None else 0.0
             parts += [self._hind_offset, [np.sin(phase), np.cos(phase)]]
         obs = np.concatenate(parts, dtype=np.float32)
-        if not np.isfinite(obs.sum()):  # a NaN or inf anywhere makes the sum non-finite (one pass, not two)
+        # a NaN or inf anywhere makes the sum non-finite (one pass, not two; on Python floats, a
+        # fraction of a NumPy reduction's cost)
+        if not math.isfinite(sum(obs.tolist())):
             obs = np.nan_to_num(obs, nan=0.0)
         return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
 
