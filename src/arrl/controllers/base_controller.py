@@ -329,7 +329,7 @@ class BaseController:
             limit, leak = self.config.front_offset_limit, self.config.front_leak
             reference = [rest + _clip(leak * offset + u, -limit, limit)
                          for rest, offset, u in zip(self._front_rest_f, self._front_offset, increment)]
-        extras = _NO_FRONT_TARGET if front_target is None else np.asarray(front_target, float).tolist()
+        extras = _NO_FRONT_TARGET if front_target is None else [float(t) for t in front_target]
         # front joint by joint, in one pass: this step's target (the reference plus the additive
         # residual) and what the next step builds on (the reference without this step's residual),
         # both bounded to the target range; the hips' unbounded targets lead the knees

@@ -215,6 +215,8 @@ class RampedGait(GaitGenerator):
         self.stance = None if stance is None else np.asarray(stance, float)  # (4,) hind stance, gait columns
 
     def targets(self, n: int) -> np.ndarray:
+        if self.fraction >= 1.0 and self.stance_blend >= 1.0:  # full weight: the gait's own rows
+            return super().targets(n)
         rows = self._amplitude_rows(n)
         if self.stance_blend >= 1.0 or self.stance is None:
             return rows

@@ -115,7 +115,6 @@ class WalkController:
         self.theta = as_theta(theta, self.gait, theta_ranges) if base_controller else np.zeros(len(THETA_NAMES))
         self._base_on = base_controller
         self._stance = self.base.stance_targets()
-        self._action = np.zeros(N_ACTION)
         self._hind_offset = np.zeros(4)
         self._pd_weight = 1.0
         self.weights = Weights()
@@ -199,21 +198,22 @@ class WalkController:
             e_pitch = self.base.pitch_ref - float(reading.rpy[1])
             _, pitch_rate, _ = rpy_rates_scalar(reading.omega_world, reading.rpy)
             weights = self.weights = schedule.update(e_pitch, -pitch_rate)
-        a = self._action
-        action = np.asarray(action, float).reshape(-1)
-        if action.size < N_ACTION:  # hind_hips_only: the hind knees get no residual
-            a[:] = 0.0
-        a[: action.size] = action
-        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
-        self.executed_action = a * weights.residual if weights.residual != 1.0 else a.copy()
-        self.targets = self._base_targets(reading, self.executed_action, weights)
-        return self.targets, a.copy()
+        values = np.asarray(action, float).reshape(-1).tolist()
+        if len(values) > N_ACTION:
+            raise ValueError(f"an action has at most {N_ACTION} entries, got {len(values)}")
+        values += [0.0] * (N_ACTION - len(values))  # hind_hips_only: the hind knees get no residual
+        # clipped and weighted on Python floats: np.clip's numbers (NaN stays NaN) for a fraction of its cost
+        a = [-1.0 if v < -1.0 else 1.0 if v > 1.0 else v for v in values]
+        executed = a if weights.residual == 1.0 else [v * weights.residual for v in a]
+        self.executed_action = np.array(executed)
+        self.targets = self._base_targets(reading, executed, weights)
+        return self.targets, np.array(a)
 
     def command(self, targets: np.ndarray) -> LegCommand:
         """Targets as the leg-controller command of position mode."""
         return LegCommand(targets, self.kp, self.kd, self._zeros, self._zeros)
 
-    def _base_targets(self, reading, a: np.ndarray, weights) -> np.ndarray:
+    def _base_targets(self, reading, a: list[float], weights) -> np.ndarray:
         base = self.base
         gait = base.gait_generator
         if gait is not None:
@@ -230,13 +230,14 @@ class WalkController:
             targets[:, :6] = self._stance[:6] + weights.pd * (targets[:, :6] - self._stance[:6])
         return targets
 
-    def _residual_targets(self, reading, a: np.ndarray, weights) -> np.ndarray:
+    def _residual_targets(self, reading, a: list[float], weights) -> np.ndarray:
         r, base = self.residual, self.base
-        front = r.scale * r.front_action_gain * a[:4]
+        k_front = r.scale * r.front_action_gain
+        front = [k_front * v for v in a[:4]]
         if r.form == "additive":
-            hind = r.scale * r.hind_action_gain * a[4:]
-            return base.step(reading, self.ticks_per_step, hind_offset=hind, front_target=front)
-        offset = self._hind_offset + r.scale * r.hind_offset_gain * a[4:]
+            k_hind = r.scale * r.hind_action_gain
+            return base.step(reading, self.ticks_per_step, hind_offset=[k_hind * v for v in a[4:]], front_target=front)
+        offset = self._hind_offset + r.scale * r.hind_offset_gain * np.array(a[4:])
         self._hind_offset = np.minimum(np.maximum(offset, -r.hind_offset_limit), r.hind_offset_limit)
         # the offsets integrate past residuals: a graceful stop fades them with the residual's weight
         fade = weights.residual if self.schedule.stopping else 1.0
