@@ -80,16 +80,17 @@ class Simulator:
         self.max_abs_tau = np.zeros(N_JOINTS)
         self._support = None
 
-    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_trunk_xmat", "_site_xpos", "_qfrc_actuator", "_qfrc_bias", "_warning_number")
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_trunk_rot", "_site_xpos", "_joint_tau", "_joint_bias", "_bad_warnings")
 
     def _bind_views(self) -> None:
         """Views into MjData (valid for its lifetime: resets never reallocate it), so the per-step
         read-out does not rebuild them from the bindings each time."""
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
-        self._trunk_xmat = d.xmat[self._trunk]
-        self._site_xpos, self._qfrc_actuator, self._qfrc_bias = d.site_xpos, d.qfrc_actuator, d.qfrc_bias
-        self._warning_number = d.warning.number
+        self._trunk_rot = d.xmat[self._trunk].reshape(3, 3)
+        self._site_xpos = d.site_xpos
+        self._joint_tau, self._joint_bias = d.qfrc_actuator[6:], d.qfrc_bias[6:]  # past the free joint's 6 dofs
+        self._bad_warnings = d.warning.number[_BAD_WARNINGS]
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -220,7 +221,7 @@ class Simulator:
         return self.data.qvel[6:].copy()
 
     def _warning_count(self) -> int:
-        return sum(self._warning_number[_BAD_WARNINGS].tolist())
+        return sum(self._bad_warnings.tolist())
 
     def diverged(self) -> bool:
         """True once physics went non-finite since the last reset (MuJoCo resets silently)."""
@@ -266,7 +267,7 @@ class Simulator:
         """The state now. Its arrays are fresh copies, several of them views of one copy of qpos and
         one of qvel (one copy each instead of one per field)."""
         qpos, qvel = self._qpos.copy(), self._qvel.copy()
-        rot = self._trunk_xmat.reshape(3, 3).copy()
+        rot = self._trunk_rot.copy()
         omega_body = qvel[3:6]  # free joint: angular velocity in the body frame
         flags, fallen = self._contact_flags()
         contact = np.array(flags)  # feet then sticks: one array, two views
@@ -282,11 +283,11 @@ class Simulator:
             omega_body=omega_body,
             q=qpos[7:],
             qd=qvel[6:],
-            tau=self._qfrc_actuator[6:].copy(),
+            tau=self._joint_tau.copy(),
             foot_pos=self._site_xpos.take(self._foot_sites, axis=0),
             foot_contact=contact[:n_feet],
             stick_contact=contact[n_feet:],
             fallen=fallen,
             finite=not self.diverged(),
-            bias_torque=self._qfrc_bias[6:].copy(),
+            bias_torque=self._joint_bias.copy(),
         )
