@@ -33,6 +33,17 @@ def test_shipped_theta_walks_forward_from_every_reset(gait, capsys):
     assert result["gait"] == gait and result["episodes"] == 10 and result["falls"] == 0
     assert result["steps"] == [1000] * 10  # 20 s from each of the 10 reset settles
     assert min(result["distances"]) > 0.1
+    # the Mini Cheetah's gaits stand on their sticks and drag them: about a third of the stride
+    stride = result["stride"]
+    assert stride["distance"] == pytest.approx(sum(result["distances"]))
+    assert 0.2 < stride["delivered"] < 0.5 and stride["stance"]["stick"] > 0.7 and stride["swing"]["stick"] > 0.2
+
+
+def test_the_go1_walks_its_commanded_stride_on_its_feet(capsys):
+    code, out, _ = run_cli(capsys, "rollout", "--robot", "go1", "--params",
+                           str(THETA_DIR.parents[1] / "go1" / "theta" / "sine.json"), "--episodes", "2", "--json")
+    stride = json.loads(out)["stride"]
+    assert code == 0 and stride["delivered"] > 0.85 and stride["stance"]["foot"] > 0.95 and stride["stance"]["stick"] < 0.5
 
 
 def test_params_file_round_trip_and_extra_keys(tmp_path):

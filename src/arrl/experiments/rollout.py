@@ -176,6 +176,48 @@ class _FirstEpisodeFilm:
         self._renderer.close()
 
 
+class StrideMeter:
+    """How much of the commanded stride a walk delivers, and what drags (an ``on_step`` hook).
+
+    The gait's stance foot slides back dx in each half period T = pi / omega (the gaits' module
+    docstring), so a walk without slip or drag covers dx omega / pi per second: ``delivered`` is the
+    distance walked over that. A hind foot or stick on the floor while its leg swings drags:
+    ``swing`` and ``stance`` give the fraction of steps each touches in each half of its leg's cycle
+    (right leg: swing in the cycle's first half; the left lags by T), both hind legs pooled. Read
+    at the end of each step, from what the sensors report."""
+
+    def __init__(self):
+        self.commanded = 0.0  # m
+        self.distance = 0.0  # m, of finished episodes
+        self._touch = {"swing": np.zeros(2), "stance": np.zeros(2)}  # (foot, stick) steps touching
+        self._steps = {"swing": 0, "stance": 0}
+
+    def __call__(self, env, info) -> None:
+        gait = env.walker.base.gait_generator
+        if gait is None or gait.shape is None:
+            return
+        self.commanded += gait.shape.dx / gait.shape.half_period * env.ticks_per_step * env.sim.dt
+        state = env.sensor_state
+        right_swings = gait.tick_in_cycle < gait.cycle_ticks / 2
+        for i, leg_swings in enumerate((right_swings, not right_swings)):  # RR, RL
+            half = "swing" if leg_swings else "stance"
+            self._steps[half] += 1
+            self._touch[half] += (state.foot_contact[2 + i], state.stick_contact[i])
+
+    def end_episode(self, distance: float) -> None:
+        self.distance += distance
+
+    def summary(self) -> dict:
+        def fractions(half):
+            n = max(self._steps[half], 1)
+            foot, stick = self._touch[half] / n
+            return {"foot": float(foot), "stick": float(stick)}
+
+        return {"commanded_distance": self.commanded, "distance": self.distance,
+                "delivered": self.distance / self.commanded if self.commanded else float("nan"),
+                "swing": fractions("swing"), "stance": fractions("stance")}
+
+
 def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
     """Evaluate pi_theta' alone (zero residual) and summarise returns, distances, steps and reward terms."""
     theta = config.resolved_theta()
@@ -185,6 +227,7 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
     else:
         resets = [(config.seed + i, None) for i in range(config.episodes)]
     film = _FirstEpisodeFilm(config.video, env) if config.video else None
+    stride = StrideMeter()
     try:
         noise = _action_noise(config, env) if config.action_noise else None
         episodes = []
@@ -196,7 +239,15 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
                 def policy(_obs):
                     return np.clip(noise(), -1.0, 1.0).astype(np.float32)
 
-            episodes.append(run_episode(env, policy, seed, settle, film if (film and i == 0) else None))
+            filmed = film if (film and i == 0) else None
+
+            def on_step(env, info, filmed=filmed):
+                stride(env, info)
+                if filmed:
+                    filmed(env, info)
+
+            episodes.append(run_episode(env, policy, seed, settle, on_step))
+            stride.end_episode(episodes[-1]["distance"])
     finally:
         if film:
             film.close()
@@ -209,6 +260,7 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
         "profile": env.config.profile,
         "seconds_per_step": env.ticks_per_step * env.sim.dt,
         **summarise(episodes),
+        "stride": stride.summary(),
         "video": config.video,
         "config": {k: v for k, v in asdict(config).items() if k != "theta"},
     }
