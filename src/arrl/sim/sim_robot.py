@@ -90,7 +90,7 @@ class SimRobot:
 
     @property
     def latency_steps(self) -> int:
-        return int(self.draw.latency_steps)
+        return self._latency_steps
 
     @property
     def ground_friction(self) -> float:
@@ -124,6 +124,7 @@ class SimRobot:
     def _set_draw(self, draw: ProfileDraw) -> None:
         self.draw = draw
         # what every read and send asks of the draw, answered once per episode
+        self._latency_steps = int(draw.latency_steps)
         self._sensor_error = draw.has_sensor_error
         self._encoder_offset = draw.encoder_offset if draw.encoder_offset.any() else None
         self._push_ticks = None
@@ -162,7 +163,7 @@ class SimRobot:
         The targets are in encoder coordinates (what the controllers see); with latency k the
         rows executed now are those sent k steps ago (the held command before the first ones).
         """
-        k = self.latency_steps
+        k = self._latency_steps
         if isinstance(command, LegCommand):
             held = self._commanded_bytes
             kp, kd = np.asarray(command.kp, float), np.asarray(command.kd, float)

@@ -80,13 +80,14 @@ class Simulator:
         self.max_abs_tau = np.zeros(N_JOINTS)
         self._support = None
 
-    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_trunk_rot", "_site_xpos", "_joint_tau", "_joint_bias", "_bad_warnings")
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_ctrl_joints", "_trunk_rot", "_site_xpos", "_joint_tau", "_joint_bias", "_bad_warnings")
 
     def _bind_views(self) -> None:
         """Views into MjData (valid for its lifetime: resets never reallocate it), so the per-step
         read-out does not rebuild them from the bindings each time."""
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._ctrl_joints = memoryview(d.ctrl)[:N_JOINTS]  # the PD actuators' ctrl (step_ctrl_sequence)
         self._trunk_rot = d.xmat[self._trunk].reshape(3, 3)
         self._site_xpos = d.site_xpos
         self._joint_tau, self._joint_bias = d.qfrc_actuator[6:], d.qfrc_bias[6:]  # past the free joint's 6 dofs
@@ -205,10 +206,16 @@ class Simulator:
             np.maximum(self.max_abs_tau, np.abs(self.data.qfrc_actuator[6:]), out=self.max_abs_tau)
 
     def step_ctrl_sequence(self, ctrl_rows: np.ndarray) -> None:
-        """One tick per row of precomputed ctrl (from :meth:`position_targets_to_ctrl`)."""
-        m, d, ctrl, step = self.model, self.data, self._ctrl[:N_JOINTS], mujoco.mj_step
-        for row in ctrl_rows:
-            ctrl[:] = row
+        """One tick per row of precomputed ctrl (n, 12) (from :meth:`position_targets_to_ctrl`)."""
+        rows = np.ascontiguousarray(ctrl_rows, dtype=float)
+        if rows.ndim != 2 or rows.shape[1] != N_JOINTS:
+            raise ValueError(f"ctrl rows must have shape (n, {N_JOINTS}), got {rows.shape}")
+        # rows copied into ctrl as memoryviews: the same bytes as NumPy's row assignment, at a
+        # fraction of its cost per tick
+        m, d, ctrl, step = self.model, self.data, self._ctrl_joints, mujoco.mj_step
+        flat = memoryview(rows.reshape(-1))
+        for start in range(0, len(flat), N_JOINTS):
+            ctrl[:] = flat[start:start + N_JOINTS]
             step(m, d)
 
     # --- read-out ---------------------------------------------------------------------
