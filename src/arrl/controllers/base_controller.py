@@ -300,9 +300,11 @@ class BaseController:
         return np.array(self._balance_increments(rpy, omega_world))
 
     def _balance_increments(self, rpy, omega_world) -> list[float]:
+        # as Python floats once: indexing a NumPy array element by element costs more
+        rpy, omega_world = np.asarray(rpy, float).tolist(), np.asarray(omega_world, float).tolist()
         _, pitch_rate, yaw_rate = rpy_rates_scalar(omega_world, rpy)
         kpp, kdp, kpy, kdy = self._gains
-        pitch, yaw = float(rpy[1]), float(rpy[2])
+        pitch, yaw = rpy[1], rpy[2]
         lean, lean_rate = self.pitch_ref - pitch, -pitch_rate  # e_pitch: positive leaning forward
         u_hip = -(kpp * lean + kdp * lean_rate)
         u_abd = -(kpy * yaw + kdy * yaw_rate)
