@@ -122,6 +122,20 @@ def test_ctrl_sequence_equals_held_commands(sim):
     np.testing.assert_array_equal(a, sim.data.qpos)
 
 
+def test_ctrl_sequence_wants_one_row_of_12_per_tick(sim):
+    with pytest.raises(ValueError, match=r"\(n, 12\)"):
+        sim.step_ctrl_sequence(np.zeros(12))
+
+
+def test_state_reads_the_law_of_its_fields(sim):
+    pose = quadruped_stance()
+    sim.reset(pose.q, pose.base_pos + [0, 0, 0.05], pose.base_quat, base_vel=[0.1, 0, 0, 0.3, -0.2, 0.5])
+    sim.step(20)
+    state = sim.state()
+    np.testing.assert_array_equal(state.omega_world, state.base_rot @ state.omega_body)  # to the bit
+    assert state.foot_contact.shape == (4,) and state.stick_contact.shape == (2,)
+
+
 def test_held_targets_read_back_the_command(sim):
     pose = quadruped_stance()
     sim.reset(pose.q, pose.base_pos, pose.base_quat)
