@@ -219,3 +219,17 @@ def test_overlapped_updates_run_while_a_step_is_out_one_update_behind(name):
 def test_overlap_needs_an_agent_that_has_it():
     with pytest.raises(ValueError, match="cannot overlap"):
         make_agent("stable_baselines3:TD3", pendulum(), rl_config(**SMALL, overlap_updates=True), seed=0, total_steps=100)
+
+
+def test_the_actor_loss_leaves_the_first_critics_weight_gradients_uncomputed():
+    from arrl.learning.agents import freeze_actor
+
+    ours = trained("td3", steps=60, policy_delay=1)  # every update also updates the actor
+    sb3 = trained("stable_baselines3:TD3", steps=60, policy_delay=1, learning_rate=1e-3)
+    assert torch.equal(actor_vector(ours), actor_vector(sb3))
+    first, second = (lambda m: m.critic.q_networks[0][0].weight.grad), (lambda m: m.critic.q_networks[1][0].weight.grad)
+    assert torch.equal(second(ours), second(sb3))  # the critic loss's gradient alone, in both
+    assert not torch.equal(first(ours), first(sb3))  # SB3's adds the actor loss's, unread
+    freeze_actor(ours, True)  # a critic burn-in: the actor loss's only gradients are the critic's
+    ours.train(1, 32)
+    assert "q1_forward" not in vars(ours.critic)

@@ -8,13 +8,17 @@ action). Why: early in ARRL the replay buffer holds only actions near zero, and 
 slope there is extrapolation; plain TD3 follows it to the action bounds, which the hind-leg
 offsets integrate into a fall within a second. The penalty lets the residual grow only where
 the critic's gain outweighs it. Normalising Q by its batch mean makes w independent of the
-reward scale. With w = 0 (the default) :meth:`train` is SB3's own, unchanged.
+reward scale. With w = 0 (the default) every number of an update is SB3's TD3's.
 
 ``warmup_from_policy``: before ``learning_starts`` SB3 plays uniform random actions in the action
 box. In ARRL that is a residual of up to 0.15 rad on every hind target each step, which topples
 the gait within 1.5 s (docs/learning.md); with this flag the warm-up plays the policy (a
 zero-initialised residual: the base controller) with the exploration noise, as after it. The
 updates still wait for ``learning_starts``.
+
+The actor loss runs the first critic with its weights frozen: SB3's backward also computes that
+critic's weight gradients, which its next critic update discards unread (``zero_grad``), about a
+twelfth of an update's matrix products. The actor's gradient, and every number of a run, are SB3's.
 """
 
 from __future__ import annotations
@@ -44,22 +48,33 @@ class ResidualTD3(OverlappedUpdates, TD3):
         return super()._sample_action(0 if self.warmup_from_policy else learning_starts, action_noise, n_envs)
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
-        if not self.residual_penalty:
-            return super().train(gradient_steps, batch_size)
-        with self._penalised_actor_objective():
+        with self._actor_objective():
             return super().train(gradient_steps, batch_size)
 
     @contextmanager
-    def _penalised_actor_objective(self):
+    def _actor_objective(self):
         # SB3's TD3.train uses critic.q1_forward only in the actor loss, -q1_forward(s, pi(s)).mean()
-        # (the critics' own loss calls critic(...)), so swapping it for the penalised objective
-        # changes exactly that loss. tests/test_agents.py pins this against SB3 updates.
+        # (the critics' own loss calls critic(...)), so swapping it changes exactly that loss: the
+        # first critic's weights frozen, and the residual penalty where one is set.
+        # tests/test_agents.py pins this against SB3 updates.
         critic = self.critic
         q1 = critic.q1_forward
         weight = self.residual_penalty
+        q_weights = list(critic.q_networks[0].parameters())
 
         def objective(obs, actions):
-            q = q1(obs, actions)
+            # a critic burn-in freezes the actor: then the loss's only gradients are the critic's, and
+            # SB3's backward needs one
+            frozen = [p for p in q_weights if p.requires_grad] if actions.requires_grad else []
+            for p in frozen:
+                p.requires_grad_(False)
+            try:
+                q = q1(obs, actions)
+            finally:
+                for p in frozen:
+                    p.requires_grad_(True)
+            if not weight:
+                return q
             scale = q.abs().mean().detach().clamp_min(1e-6)
             return q / scale - weight * (actions**2).mean(dim=1, keepdim=True)
 
