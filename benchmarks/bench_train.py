@@ -14,6 +14,9 @@ td3_2envs  : TD3 with two envs in subprocesses and 0.5 gradient steps per env st
 td3_fast   : the paper-budget preset's loop (FastTD3's levers on a CPU): TD3 over 16 envs in 2 worker
              processes (one message per worker and step), one gradient step of batch 256 per 16 env steps;
 td3_overlap: td3_fast with each update run while the env workers step (rl.overlap_updates);
+td3_overlap32 : td3_overlap over 32 envs (16 a worker), one update of batch 256 per 32 env steps;
+td3_overlap32_b512 : td3_overlap32 with batches of 512 (td3_overlap's 16 samples per env step);
+td3_overlap64 : td3_overlap over 64 envs (32 a worker), one update of batch 256 per 64 env steps;
 sac_fast   : the same loop as td3_fast with SAC; sac_overlap: with overlapped updates;
 ars_2envs  : sb3-contrib's ARS (a linear residual, 2 x 8 candidates an iteration), two envs in
              subprocesses, each playing a candidate's episode whole (no per-step message);
@@ -36,6 +39,14 @@ from arrl.envs.run import make_env
 from arrl.learning.evaluation import EVAL_SEED_OFFSET
 from arrl.learning.trainer import Trainer
 
+
+def _td3_overlap(n_envs: int, batch_size: int = 256) -> dict:
+    """TD3 over ``n_envs`` envs in 2 env workers, one update per ``n_envs`` env steps, run while they step."""
+    return {"agent": "td3", "n_envs": n_envs, "env_workers": 2,
+            "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": batch_size,
+                   "updates_per_env_step": 1 / n_envs, "overlap_updates": True}}
+
+
 LOOPS = {
     "single_td3": ({"agent": "td3", "n_envs": 1,
                     "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256}}, 3_000),
@@ -45,9 +56,10 @@ LOOPS = {
     "td3_fast": ({"agent": "td3", "n_envs": 16, "env_workers": 2,
                   "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
                          "updates_per_env_step": 0.0625}}, 40_000),
-    "td3_overlap": ({"agent": "td3", "n_envs": 16, "env_workers": 2,
-                     "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
-                            "updates_per_env_step": 0.0625, "overlap_updates": True}}, 40_000),
+    "td3_overlap": (_td3_overlap(16), 40_000),
+    "td3_overlap32": (_td3_overlap(32), 60_000),
+    "td3_overlap32_b512": (_td3_overlap(32, batch_size=512), 50_000),
+    "td3_overlap64": (_td3_overlap(64), 80_000),
     "sac_overlap": ({"agent": "sac", "n_envs": 16, "env_workers": 2,
                      "rl": {"net_arch": (256, 256), "learning_starts": 1000, "batch_size": 256,
                             "updates_per_env_step": 0.0625, "overlap_updates": True}}, 40_000),

@@ -40,8 +40,8 @@ def test_simulator_benchmark_reports_ratios(monkeypatch):
     assert result["contacts"] >= 4  # measured in the quadruped stance, four feet down
 
 
-ALL_LOOPS = ["single_td3", "ppo_2envs", "td3_2envs", "td3_fast", "td3_overlap", "sac_overlap", "sac_fast", "ars_2envs",
-             "ars_2envs_lockstep"]
+ALL_LOOPS = ["single_td3", "ppo_2envs", "td3_2envs", "td3_fast", "td3_overlap", "td3_overlap32", "td3_overlap32_b512",
+             "td3_overlap64", "sac_overlap", "sac_fast", "ars_2envs", "ars_2envs_lockstep"]
 SOME_LOOPS = ["single_td3", "td3_2envs", "td3_fast", "td3_overlap", "ars_2envs"]
 
 
