@@ -48,6 +48,19 @@ def test_one_stick_down_lets_an_asymmetric_robot_stand_up_where_two_do_not():
         TransitionConfig(squat_sticks=3)
 
 
+def test_a_stick_press_finishes_the_squat_an_encoder_offset_left_unfinished():
+    """Draw 1001 of real_robot: without the press both sticks end hands_back above the floor."""
+    robot = SimRobot(robot_params("mini_cheetah"), ModelOptions(), "real_robot")
+    fast = get_robot("mini_cheetah").transition_named("fast")
+    assert fast.toe_press < 0  # toward the sticks
+    pressed = run_once(robot, "biped", 1001, fast, start="motion")
+    unpressed = run_once(robot, "biped", 1001, replace(fast, toe_press=0.0), start="motion")
+    assert not unpressed["success"] and unpressed["failed_phase"] == "hands_back"
+    assert pressed["success"] and pressed["duration"] < 3.0
+    with pytest.raises(ValueError, match="toe_press"):
+        TransitionConfig(toe_press=-0.2)
+
+
 def test_each_robot_names_its_schedules():
     mini_cheetah = get_robot("mini_cheetah")
     assert mini_cheetah.transition_named("paper") == TransitionConfig()  # the paper's, as shipped

@@ -27,8 +27,8 @@ the sticks land flat, the front legs reach the floor, and the CoM sits over our 
 
 A backward stick (the knee on its positive branch, the Go1) squats with the torso near level, where
 eq. 1's hip is steep in k; its stand-up moves the pitch linearly with the knee instead, eq. 1
-fixing the squat's and the stance's ends. ``toe_press`` (0 for the Mini Cheetah) keeps the hind
-toes down while the front feet share the load.
+fixing the squat's and the stance's ends. ``toe_press`` keeps the hind toes down (positive: the
+Go1) or the sticks (negative: the Mini Cheetah's fast schedule) while the front feet share the load.
 
 Why one module: the ten phases of both transitions share their poses, ramps and the standing
 equation; each direction is the time reverse of the other.
@@ -94,7 +94,8 @@ class TransitionConfig:
     hand_lift: float = 0.04  # m, before the arm ramp the front feet rise this far straight up (ours)
     hand_lift_s: float = 0.4  # ... in this long, the hind legs holding the squat (ours)
     toe_press: float = 0.0  # rad, while the front feet are down the hind shanks aim this much short of the
-    # equivalent foot's lean, toward the toe, so a joint's sag or offset lifts no toe (0: the original's)
+    # equivalent foot's lean, toward the toe, so a joint's sag or offset lifts no toe; negative: past
+    # it, toward the stick, so an encoder offset leaves no stick a hair above the floor (0: the original's)
     settle_s: float = 0.5  # hold after the stand-up, then pitch_ref is read (original: 250 ticks)
     # s of the walking controller's graceful stop (gait, residual, then PD balance fade; paper
     # section III-E) before the way down; the paper's 2 s
@@ -129,8 +130,8 @@ class TransitionConfig:
             raise ValueError("need hand_lift_s > 0 and hand_lift >= 0")
         if not 0 <= self.exit_wait_s <= 2.0:
             raise ValueError(f"exit_wait_s must be in [0, 2] s, got {self.exit_wait_s}")
-        if not 0 <= self.toe_press < 0.2:
-            raise ValueError(f"toe_press must be in [0, 0.2) rad, got {self.toe_press}")
+        if not -0.2 < self.toe_press < 0.2:
+            raise ValueError(f"toe_press must be in (-0.2, 0.2) rad, got {self.toe_press}")
         for name in ("k_rate", "knee_rate", "pitch_tolerance", "level_tolerance", "frame_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
@@ -264,7 +265,8 @@ class TransitionPlan:
 
     def _pressed(self, hind_hip, press=1.0):
         """``hind_hip`` turned by ``press`` times the toe press toward the toe (the shank's lean off
-        its flat value has the stick's sign); untouched without a toe press."""
+        its flat value has the stick's sign; a negative press turns it toward the stick); untouched
+        without a toe press."""
         if not self.config.toe_press:
             return hind_hip
         return hind_hip + self.geometry.direction * self.config.toe_press * press
@@ -456,13 +458,15 @@ def biped_to_quad(robot: Robot, config: TransitionConfig | None = None, start_ta
     return _run(robot, plan, "quad", plan.to_quad(start), on_frame)
 
 
-def searched_transition(base: TransitionConfig, path: str | Path) -> TransitionConfig:
+def searched_transition(base: TransitionConfig, *paths: str | Path) -> TransitionConfig:
     """``base`` with the fields a schedule search chose (``arrl transition-search --out``, its
-    ``transition`` entry), where that file exists: how a robot's folder ships a searched schedule."""
-    path = Path(path)
-    if not path.is_file():
-        return base
-    return replace(base, **json.loads(path.read_text())["transition"])
+    ``transition`` entry), where that file exists: how a robot's folder ships a searched schedule.
+    Several files apply in their order, each search having started from the schedule the files
+    before it made."""
+    for path in map(Path, paths):
+        if path.is_file():
+            base = replace(base, **json.loads(path.read_text())["transition"])
+    return base
 
 
 def robot_transition(params) -> TransitionConfig:
