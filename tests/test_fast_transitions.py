@@ -73,12 +73,17 @@ def test_each_robot_names_its_schedules():
 
 
 def test_the_mini_cheetah_ships_the_searched_fast_schedule():
-    shipped = Path(mini_cheetah_robot.__file__).with_name("transition_fast.json")
-    record = json.loads(shipped.read_text())
-    assert record["command"].startswith("arrl transition-search --robot mini_cheetah")
-    assert "--start motion --transition fast" in record["command"]
+    """Two searches, the second (the way down's stop and last hold) from the first's schedule."""
+    folder = Path(mini_cheetah_robot.__file__).parent
+    first, down = (json.loads((folder / f"transition_fast{part}.json").read_text()) for part in ("", "_down"))
+    for record in (first, down):
+        assert record["command"].startswith("arrl transition-search --robot mini_cheetah")
+        assert "--start motion --transition fast" in record["command"]
+    assert "--to quad" in down["command"] and "--max-seconds 2.9" in down["command"]
     fast = get_robot("mini_cheetah").transition_named("fast")
-    assert all(getattr(fast, name) == value for name, value in record["transition"].items())
+    chosen = {**first["transition"], **down["transition"]}
+    assert all(getattr(fast, name) == value for name, value in chosen.items())
+    assert set(down["transition"]) == {"walk_stop_s", "stop_s", "unfold_settle_s"}
 
 
 def test_transition_trials_count_the_runs_from_motion(capsys):
