@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from arrl.cli.main import main
-from arrl.experiments.transition_trials import TransitionTrialsConfig, run_once, run_trials
+from arrl.experiments.transition_trials import TransitionTrialsConfig, motion_walker, run_once, run_trials
 from arrl.model.builder import ModelOptions
 from arrl.modes.progressive import DeploymentSchedule
 from arrl.modes.transition import TransitionConfig
@@ -59,6 +59,18 @@ def test_a_stick_press_finishes_the_squat_an_encoder_offset_left_unfinished():
     assert pressed["success"] and pressed["duration"] < 3.0
     with pytest.raises(ValueError, match="toe_press"):
         TransitionConfig(toe_press=-0.2)
+
+
+def test_the_fast_way_down_rests_on_its_sticks_instead_of_waiting_for_its_toes():
+    """Draw 1012 of randomised:0.1 stops from walking leaning forward, its toes off the floor."""
+    robot = SimRobot(robot_params("mini_cheetah"), ModelOptions(), "randomised:0.1")
+    fast = get_robot("mini_cheetah").transition_named("fast")
+    walker, _, _ = motion_walker("mini_cheetah", "motion", "quad")
+    assert fast.stop_on_sticks and not TransitionConfig().stop_on_sticks  # the paper's waits for the toes
+    resting = run_once(robot, "quad", 1012, fast, start="motion", walker=walker)
+    waiting = run_once(robot, "quad", 1012, replace(fast, stop_on_sticks=False), start="motion", walker=walker)
+    assert resting["success"] and waiting["success"]
+    assert resting["duration"] < 2.7 and waiting["duration"] > 3.0  # measured 2.61 and 3.11 s
 
 
 def test_each_robot_names_its_schedules():

@@ -117,6 +117,11 @@ class TransitionConfig:
     # (ours, with the paper's schedule), or 1, where a robot's asymmetry leaves one stick a hair
     # above the floor until the stand-up loads the hind legs
     squat_sticks: int = 2
+    # the way down's stop ends on both sticks with the front feet up and the pitch in tolerance,
+    # the toes allowed off the floor: a robot stopped from walking while leaning forward rests on
+    # its sticks, and the crouch that follows leans it forward anyway (False: on toes and sticks,
+    # as after the stand-up; the paper's)
+    stop_on_sticks: bool = False
 
     def __post_init__(self):
         times = ("fold_ramp_s", "kneel_ramp_s", "hands_back_ramp_s", "arm_ramp_s", "stop_s", "walk_stop_s")
@@ -378,7 +383,8 @@ class TransitionPlan:
         crouch = [_backwards(self.stand_up(lifted), lifted), self.hold(lifted, c.hands_back_hold_s),
                   _backwards(lift, self.squat), self.hold(self.squat, c.hands_back_hold_s)]
         return [
-            _Phase("stop", self.ramp(start_targets, self.stance, c.stop_s), *standing, static=False),
+            _Phase("stop", self.ramp(start_targets, self.stance, c.stop_s),
+                   *(self._resting_check() if c.stop_on_sticks else standing), static=False),
             _Phase("crouch", np.vstack(crouch), "front feet on the floor, CoM inside the support", _front_feet_down),
             _Phase("hands_forward", np.vstack([_backwards(self.hands_back(), self.kneel),
                                                self.hold(self.kneel, c.kneel_hold_s)]),
@@ -396,6 +402,16 @@ class TransitionPlan:
             return on_toes_and_sticks(state) and abs(nose_up(state) - target) < tol
 
         return f"on toes and sticks, |pitch - {target:.3f}| < {tol:g}", check
+
+
+    def _resting_check(self):
+        tol, target = self.config.pitch_tolerance, self.stance_pitch
+
+        def check(state, _support) -> bool:
+            return bool(state.stick_contact.all() and not state.foot_contact[:2].any()) \
+                and abs(nose_up(state) - target) < tol
+
+        return f"on both sticks, front feet up, |pitch - {target:.3f}| < {tol:g}", check
 
 
 def _at_rate(start: float, end: float, rate: float, ticks: np.ndarray) -> np.ndarray:
