@@ -214,7 +214,7 @@ class StrideMeter:
             return {"foot": float(foot), "stick": float(stick)}
 
         return {"commanded_distance": self.commanded, "distance": self.distance,
-                "delivered": self.distance / self.commanded if self.commanded else float("nan"),
+                "delivered": self.distance / self.commanded if self.commanded else None,  # None: no gait
                 "swing": fractions("swing"), "stance": fractions("stance")}
 
 
