@@ -61,16 +61,22 @@ def test_a_stick_press_finishes_the_squat_an_encoder_offset_left_unfinished():
         TransitionConfig(toe_press=-0.2)
 
 
-def test_the_fast_way_down_rests_on_its_sticks_instead_of_waiting_for_its_toes():
+def test_the_fast_way_down_rests_on_its_toes_or_sticks_instead_of_waiting_for_both():
     """Draw 1012 of randomised:0.1 stops from walking leaning forward, its toes off the floor."""
     robot = SimRobot(robot_params("mini_cheetah"), ModelOptions(), "randomised:0.1")
     fast = get_robot("mini_cheetah").transition_named("fast")
     walker, _, _ = motion_walker("mini_cheetah", "motion", "quad")
-    assert fast.stop_on_sticks and not TransitionConfig().stop_on_sticks  # the paper's waits for the toes
+    assert fast.stop_on_toes_or_sticks and not TransitionConfig().stop_on_toes_or_sticks  # the paper's waits for both
     resting = run_once(robot, "quad", 1012, fast, start="motion", walker=walker)
-    waiting = run_once(robot, "quad", 1012, replace(fast, stop_on_sticks=False), start="motion", walker=walker)
+    waiting = run_once(robot, "quad", 1012, replace(fast, stop_on_toes_or_sticks=False), start="motion", walker=walker)
     assert resting["success"] and waiting["success"]
     assert resting["duration"] < 2.7 and waiting["duration"] > 3.0  # measured 2.61 and 3.11 s
+    # draw 1009 of sensor_lag stops leaning back, its sticks off the floor
+    lagging = SimRobot(robot_params("mini_cheetah"), ModelOptions(), "sensor_lag")
+    resting = run_once(lagging, "quad", 1009, fast, start="motion", walker=walker)
+    waiting = run_once(lagging, "quad", 1009, replace(fast, stop_on_toes_or_sticks=False), start="motion", walker=walker)
+    assert resting["success"] and waiting["success"]
+    assert resting["duration"] < 3.1 and waiting["duration"] > 3.3  # measured 2.99 and 3.45 s
 
 
 def test_each_robot_names_its_schedules():

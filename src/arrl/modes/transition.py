@@ -117,11 +117,11 @@ class TransitionConfig:
     # (ours, with the paper's schedule), or 1, where a robot's asymmetry leaves one stick a hair
     # above the floor until the stand-up loads the hind legs
     squat_sticks: int = 2
-    # the way down's stop ends on both sticks with the front feet up and the pitch in tolerance,
-    # the toes allowed off the floor: a robot stopped from walking while leaning forward rests on
-    # its sticks, and the crouch that follows leans it forward anyway (False: on toes and sticks,
-    # as after the stand-up; the paper's)
-    stop_on_sticks: bool = False
+    # the way down's stop ends on both toes or both sticks with the front feet up and the pitch in
+    # tolerance: a robot stopped from walking while leaning forward rests on its sticks, one
+    # leaning back on its toes, and the crouch that follows brings both down (False: on toes and
+    # sticks, as after the stand-up; the paper's)
+    stop_on_toes_or_sticks: bool = False
 
     def __post_init__(self):
         times = ("fold_ramp_s", "kneel_ramp_s", "hands_back_ramp_s", "arm_ramp_s", "stop_s", "walk_stop_s")
@@ -384,7 +384,7 @@ class TransitionPlan:
                   _backwards(lift, self.squat), self.hold(self.squat, c.hands_back_hold_s)]
         return [
             _Phase("stop", self.ramp(start_targets, self.stance, c.stop_s),
-                   *(self._resting_check() if c.stop_on_sticks else standing), static=False),
+                   *(self._resting_check() if c.stop_on_toes_or_sticks else standing), static=False),
             _Phase("crouch", np.vstack(crouch), "front feet on the floor, CoM inside the support", _front_feet_down),
             _Phase("hands_forward", np.vstack([_backwards(self.hands_back(), self.kneel),
                                                self.hold(self.kneel, c.kneel_hold_s)]),
@@ -408,10 +408,10 @@ class TransitionPlan:
         tol, target = self.config.pitch_tolerance, self.stance_pitch
 
         def check(state, _support) -> bool:
-            return bool(state.stick_contact.all() and not state.foot_contact[:2].any()) \
-                and abs(nose_up(state) - target) < tol
+            hind = state.stick_contact.all() or state.foot_contact[2:].all()
+            return bool(hind and not state.foot_contact[:2].any()) and abs(nose_up(state) - target) < tol
 
-        return f"on both sticks, front feet up, |pitch - {target:.3f}| < {tol:g}", check
+        return f"on both toes or both sticks, front feet up, |pitch - {target:.3f}| < {tol:g}", check
 
 
 def _at_rate(start: float, end: float, rate: float, ticks: np.ndarray) -> np.ndarray:

@@ -25,9 +25,9 @@ FAST_TROT = {
 # stick down enough to stand up on, the walking controller's stop and the way down's first ramp
 # shortened, and the hind shanks pressed 0.03 rad toward the sticks while the front feet are down
 # (an encoder offset of 0.01 rad left both sticks a hair above the floor, and the squat unfinished,
-# in 3 of 10 real_robot runs up), the way down's stop ending on the sticks with the toes allowed
-# off the floor (stop_on_sticks: a robot that walked leaning forward rests on its sticks, and
-# waited up to 0.6 s to rock back onto its toes); transition_fast.json, then transition_fast_down.json (the way
+# in 3 of 10 real_robot runs up), the way down's stop ending on toes or sticks (stop_on_toes_or_sticks:
+# a robot that walked leaning forward or back rests on its sticks or its toes, and waited up to
+# 0.6 s to rock onto both); transition_fast.json, then transition_fast_down.json (the way
 # down's stop and last hold, searched from the first), replace the fields arrl transition-search
 # chose (each file holds its command and figures; README.md here says how they were made).
 _PAPER = TransitionConfig()
@@ -36,7 +36,7 @@ _FAST_TIMES = ("fold_ramp_s", "fold_hold_s", "kneel_ramp_s", "kneel_hold_s", "ha
 FAST_TRANSITION = searched_transition(TransitionConfig(
     **{name: round(0.3 * getattr(_PAPER, name), 6) for name in _FAST_TIMES},
     knee_rate=round(_PAPER.knee_rate / 0.3, 9), k_rate=round(_PAPER.k_rate / 0.3, 9),
-    exit_wait_s=1.0, squat_sticks=1, walk_stop_s=0.5, stop_s=0.3, toe_press=-0.03, stop_on_sticks=True), *(Path(__file__).with_name(f"transition_fast{part}.json") for part in ("", "_down")))
+    exit_wait_s=1.0, squat_sticks=1, walk_stop_s=0.5, stop_s=0.3, toe_press=-0.03, stop_on_toes_or_sticks=True), *(Path(__file__).with_name(f"transition_fast{part}.json") for part in ("", "_down")))
 
 ROBOT = RobotDefinition(PARAMS, locomotion=LocomotionConfig(gait_settings={"fast_trot": FAST_TROT}),
                         transition=_PAPER, controller=BaseControllerConfig(), fast_transition=FAST_TRANSITION)
