@@ -188,7 +188,6 @@ class StrideMeter:
 
     def __init__(self):
         self.commanded = 0.0  # m
-        self.distance = 0.0  # m, of finished episodes
         self._touch = {"swing": np.zeros(2), "stance": np.zeros(2)}  # (foot, stick) steps touching
         self._steps = {"swing": 0, "stance": 0}
 
@@ -204,17 +203,15 @@ class StrideMeter:
             self._steps[half] += 1
             self._touch[half] += (state.foot_contact[2 + i], state.stick_contact[i])
 
-    def end_episode(self, distance: float) -> None:
-        self.distance += distance
-
-    def summary(self) -> dict:
+    def summary(self, distance: float) -> dict:
+        """``distance``: m walked over the episodes measured."""
         def fractions(half):
             n = max(self._steps[half], 1)
             foot, stick = self._touch[half] / n
             return {"foot": float(foot), "stick": float(stick)}
 
-        return {"commanded_distance": self.commanded, "distance": self.distance,
-                "delivered": self.distance / self.commanded if self.commanded else None,  # None: no gait
+        return {"commanded_distance": self.commanded, "distance": distance,
+                "delivered": distance / self.commanded if self.commanded else None,  # None: no gait
                 "swing": fractions("swing"), "stance": fractions("stance")}
 
 
@@ -247,7 +244,6 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
                     filmed(env, info)
 
             episodes.append(run_episode(env, policy, seed, settle, on_step))
-            stride.end_episode(episodes[-1]["distance"])
     finally:
         if film:
             film.close()
@@ -260,7 +256,7 @@ def run_rollout(config: RolloutConfig = RolloutConfig()) -> dict:
         "profile": env.config.profile,
         "seconds_per_step": env.ticks_per_step * env.sim.dt,
         **summarise(episodes),
-        "stride": stride.summary(),
+        "stride": stride.summary(sum(e["distance"] for e in episodes)),
         "video": config.video,
         "config": {k: v for k, v in asdict(config).items() if k != "theta"},
     }

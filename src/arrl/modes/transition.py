@@ -238,6 +238,11 @@ def on_toes_and_sticks(state) -> bool:
     return bool(state.foot_contact[2:].all() and state.stick_contact.all() and not state.foot_contact[:2].any())
 
 
+def on_toes_or_sticks(state) -> bool:
+    """Both hind toes or both sticks on the floor, the front feet off it: resting on two legs."""
+    return bool((state.foot_contact[2:].all() or state.stick_contact.all()) and not state.foot_contact[:2].any())
+
+
 class TransitionPlan:
     """The key poses (12 joint targets each) and per-tick target paths of both transitions.
 
@@ -384,7 +389,8 @@ class TransitionPlan:
                   _backwards(lift, self.squat), self.hold(self.squat, c.hands_back_hold_s)]
         return [
             _Phase("stop", self.ramp(start_targets, self.stance, c.stop_s),
-                   *(self._resting_check() if c.stop_on_toes_or_sticks else standing), static=False),
+                   *(self._standing_check(on_toes_or_sticks, "on both toes or both sticks, front feet up")
+                     if c.stop_on_toes_or_sticks else standing), static=False),
             _Phase("crouch", np.vstack(crouch), "front feet on the floor, CoM inside the support", _front_feet_down),
             _Phase("hands_forward", np.vstack([_backwards(self.hands_back(), self.kneel),
                                                self.hold(self.kneel, c.kneel_hold_s)]),
@@ -395,23 +401,15 @@ class TransitionPlan:
                    f"four feet on the floor, |roll|, |pitch| < {level:g}", four_feet_level),
         ]
 
-    def _standing_check(self):
+    def _standing_check(self, support=None, where: str = "on toes and sticks"):
+        """The bipedal stance's exit check: ``support`` (default :func:`on_toes_and_sticks`) and the pitch in tolerance."""
         tol, target = self.config.pitch_tolerance, self.stance_pitch
+        support = support or on_toes_and_sticks
 
         def check(state, _support) -> bool:
-            return on_toes_and_sticks(state) and abs(nose_up(state) - target) < tol
+            return support(state) and abs(nose_up(state) - target) < tol
 
-        return f"on toes and sticks, |pitch - {target:.3f}| < {tol:g}", check
-
-
-    def _resting_check(self):
-        tol, target = self.config.pitch_tolerance, self.stance_pitch
-
-        def check(state, _support) -> bool:
-            hind = state.stick_contact.all() or state.foot_contact[2:].all()
-            return bool(hind and not state.foot_contact[:2].any()) and abs(nose_up(state) - target) < tol
-
-        return f"on both toes or both sticks, front feet up, |pitch - {target:.3f}| < {tol:g}", check
+        return f"{where}, |pitch - {target:.3f}| < {tol:g}", check
 
 
 def _at_rate(start: float, end: float, rate: float, ticks: np.ndarray) -> np.ndarray:
