@@ -5,9 +5,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from arrl.envs.bipedal import BipedalWalkEnv
 from arrl.model.kinematics import StandingGeometry, max_leg_length
 from arrl.model.builder import build_model, composite, model_summary
 from arrl.model.params import JOINT_NAMES, RigidPart
+from arrl.robots import robot_params
 from arrl.robots.mini_cheetah.params import PARAMS as MINI_CHEETAH
 
 
@@ -54,6 +56,32 @@ def test_stick_is_one_sided_and_only_on_hind_shanks():
     # the box starts at the shank axis and projects forward (+x of the shank frame)
     assert stick.pos[0] == pytest.approx(stick.size[0]) and stick.size[0] == pytest.approx(0.076)
     assert stick.pos[2] == pytest.approx(-0.1075)
+
+
+def test_a_stick_of_its_own_friction_slides_on_it_against_the_floor():
+    default = build_model()
+    assert default.geom("RR_stick").friction[0] == 1.0 and default.geom("RR_stick").priority[0] == 0
+    ptfe = robot_params("mini_cheetah_ptfe")
+    assert ptfe.stick.friction == 0.2 and dataclasses.replace(ptfe, name=MINI_CHEETAH.name,
+                                                              stick=MINI_CHEETAH.stick) == MINI_CHEETAH
+    env = BipedalWalkEnv(robot="mini_cheetah_ptfe", gait="sine", max_steps=300)
+    env.reset(seed=0)
+    m, d = env.sim.model, env.sim.data
+    floor, sticks = m.geom("floor").id, {m.geom("RR_stick").id, m.geom("RL_stick").id}
+    feet = {m.geom(f"{leg}_foot").id for leg in ("RR", "RL")}
+    on_sticks, on_feet = [], []
+    for _ in range(300):  # the walk, until both a stick and a foot have touched
+        env.step(np.zeros(env.action_space.shape, np.float32))
+        for c in d.contact[:d.ncon]:
+            if floor in (c.geom1, c.geom2):
+                other = {c.geom1, c.geom2} - {floor}
+                (on_sticks if other & sticks else on_feet if other & feet else []).append(c.friction[0])
+        if on_sticks and on_feet:
+            break
+    assert on_sticks and on_feet
+    assert all(mu == pytest.approx(0.2) for mu in on_sticks) and all(mu == 1.0 for mu in on_feet)
+    with pytest.raises(ValueError, match="stick friction"):
+        dataclasses.replace(MINI_CHEETAH.stick, friction=0.0)
 
 
 def test_perturbed_parameters_give_a_perturbed_model():

@@ -11,6 +11,7 @@ import pytest
 from arrl.model.builder import build_model
 from arrl.model.params import JOINT_NAMES, LEG_NAMES
 from arrl.model.poses import biped_stance, quadruped_stance
+from arrl.robots import robot_params
 from arrl.sim.profiles import (
     AXES,
     DEFAULT_FILE,
@@ -229,6 +230,17 @@ def test_joint_torque_and_contact_axes_land_on_the_model(model, perturber):
         assert model.geom_friction[g, 0] == 0.3, name
         assert model.geom_solref[g, 0] == pytest.approx(0.03), name
     assert np.array_equal(model.geom_friction[:, 1:], perturber.nominal("geom_friction")[:, 1:])
+
+
+def test_a_stick_of_its_own_friction_keeps_its_share_of_the_floors():
+    model = build_model(robot_params("mini_cheetah_ptfe"))
+    perturber = ModelPerturber(model)
+    stick, foot, floor = model.geom("RR_stick").id, model.geom("RR_foot").id, model.geom("floor").id
+    perturber.apply(replace(ProfileDraw.identity(N_BODIES), ground_friction=0.6))
+    assert model.geom_friction[[floor, foot], 0].tolist() == [0.6, 0.6]
+    assert model.geom_friction[stick, 0] == pytest.approx(0.12)  # 0.2 of the floor's 1, now of 0.6
+    perturber.restore()
+    assert model.geom_friction[stick, 0] == 0.2 and model.geom_friction[floor, 0] == 1.0
 
 
 def test_nominal_draw_restores_every_array_exactly(model, perturber):

@@ -46,6 +46,16 @@ def test_the_go1_walks_its_commanded_stride_on_its_feet(capsys):
     assert code == 0 and stride["delivered"] > 0.85 and stride["stance"]["foot"] > 0.95 and stride["stance"]["stick"] < 0.5
 
 
+def test_ptfe_sticks_walk_the_stride_the_mini_cheetahs_drag_away(capsys):
+    code, out, _ = run_cli(capsys, "rollout", "--robot", "mini_cheetah_ptfe", "--params",
+                           str(THETA_DIR.parents[1] / "mini_cheetah_ptfe" / "theta" / "sine.json"), "--episodes", "2", "--json")
+    result = json.loads(out)
+    stride = result["stride"]
+    # its sticks touch in swing as the Mini Cheetah's do, but slide: the whole stride is walked
+    assert code == 0 and result["falls"] == 0 and min(result["distances"]) > 1.5
+    assert stride["delivered"] > 0.9 and stride["swing"]["stick"] > 0.2 and stride["stance"]["stick"] > 0.7
+
+
 def test_params_file_round_trip_and_extra_keys(tmp_path):
     path = write_params_file(tmp_path / "p.json", "sine", SINE, search={"command": "arrl gait-search ..."})
     gait, theta = read_params_file(path)

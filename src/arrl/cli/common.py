@@ -15,7 +15,7 @@ from arrl.controllers.mpc.gait import GAITS
 from arrl.limits import Limit
 from arrl import limits
 from arrl.modes.progressive import ORIGINAL_START_DELAY_S, ProgressiveConfig
-from arrl.robots import DEFAULT_ROBOT, robot_params
+from arrl.robots import DEFAULT_ROBOT, robot_names, robot_params
 
 USAGE_ERROR = 2
 
@@ -78,7 +78,8 @@ def writable_folder(value: str, option: str = "--out", room_bytes: int = 0) -> P
     return path
 
 
-ROBOT_HELP = ("the robot: a folder's name under arrl/robots/ (mini_cheetah, the default; go1) or a robot folder's "
+ROBOT_HELP = (f"the robot: a folder's name under arrl/robots/ ({DEFAULT_ROBOT}, the default; "
+              f"{', '.join(n for n in robot_names() if n != DEFAULT_ROBOT)}) or a robot folder's "
               "path (docs/robots.md); for a run, export or theta' file it must be the one it was made on")
 
 

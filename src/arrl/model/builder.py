@@ -199,8 +199,11 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
         size = (stick.length, stick.width, stick.thickness)
         centre = (stick.direction * stick.length / 2, side * params.foot_y_offset, -stick.offset_below_knee)
         parts.append(RigidPart(stick.mass, centre, tuple(map(tuple, _box_inertia(stick.mass, size)))))
+        # a stick of its own friction outranks the floor (MuJoCo takes a pair's friction from the
+        # geom of higher priority, else the larger of the two)
+        own = {} if stick.friction is None else {"friction": [stick.friction, 0.005, 0.0001], "priority": 1}
         _collision_geom(shank, name=f"{leg}_stick", type=mujoco.mjtGeom.mjGEOM_BOX,
-                        size=[s / 2 for s in size], pos=list(centre), rgba=[0.95, 0.75, 0.1, 1])
+                        size=[s / 2 for s in size], pos=list(centre), rgba=[0.95, 0.75, 0.1, 1], **own)
         shank.add_site(name=f"{leg}_stick_tip", size=[0.005] * 3,
                        pos=[stick.direction * stick.length, centre[1], centre[2] - stick.thickness / 2])
     _set_inertial(shank, composite(parts))
@@ -254,6 +257,7 @@ def model_summary(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = 
             "offset_below_knee": stick.offset_below_knee,
             "mass": stick.mass,
             "direction": stick.direction,
+            "friction": stick.friction,
         },
         "gamma": geometry.gamma,
         "a": geometry.a,

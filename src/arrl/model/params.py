@@ -112,10 +112,16 @@ class StickParams:
     offset_below_knee: float  # sets gamma, the shank's angle to the floor on toe and stick
     mass: float
     direction: float = 1.0  # +1: projects forward of the shank (the paper's); -1: backward
+    # sliding friction of the stick on the floor; None: the robot's other geoms' (MuJoCo's default 1
+    # against the floor's, the larger counting). A stick that drags while its leg swings holds the
+    # walk back (docs/results/paper-budget.md)
+    friction: float | None = None
 
     def __post_init__(self):
         if self.direction not in (1.0, -1.0):
             raise ValueError(f"stick direction must be +1 (forward) or -1 (backward), got {self.direction!r}")
+        if self.friction is not None and not (0.0 < self.friction <= 2.0):
+            raise ValueError(f"stick friction must be in (0, 2], or None (the other geoms'), got {self.friction!r}")
 
 
 @dataclass(frozen=True)

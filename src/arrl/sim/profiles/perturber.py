@@ -22,7 +22,8 @@ class ModelPerturber:
     and the PD actuators' stall-torque clip (``actuator_forcerange``), and sets the sliding
     friction and scales the contact time constant of the floor and of every robot geom that
     collides with it (MuJoCo combines a pair's friction by max and its solref by mean, so all
-    of them are set). Gains and sensor axes are not the model's business.
+    of them are set; a geom of its own friction, a stick's, keeps its ratio to the floor's).
+    Gains and sensor axes are not the model's business.
 
     ``body_subtreemass`` and the other constants derived from the inertias are recomputed by
     ``mj_setConst`` (``mj_forward`` does not), on a private ``MjData``.
@@ -42,6 +43,10 @@ class ModelPerturber:
             (model.geom_conaffinity & model.geom_contype[floor]) != 0)
         robot = np.flatnonzero(collides & (model.geom_bodyid > 0))
         self.contact_geoms = np.concatenate([[floor], robot])
+        # geoms of their own friction (StickParams.friction: they outrank the floor) keep their
+        # share of the floor's under a friction draw
+        own = robot[model.geom_priority[robot] > model.geom_priority[floor]]
+        self._own_friction = own, model.geom_friction[own, 0] / model.geom_friction[floor, 0]
         self._trunk_geoms = np.flatnonzero(model.geom_bodyid == self._trunk)
         self._trunk_sites = np.flatnonzero(model.site_bodyid == self._trunk)
         self._nominal = {f: getattr(model, f).copy() for f in _MODEL_FIELDS}
@@ -87,6 +92,8 @@ class ModelPerturber:
         geoms = self.contact_geoms
         if draw.ground_friction is not None:
             m.geom_friction[geoms, 0] = draw.ground_friction
+            own, share = self._own_friction
+            m.geom_friction[own, 0] = share * draw.ground_friction
         m.geom_solref[geoms, 0] = nom["geom_solref"][geoms, 0] * draw.contact_timeconst_scale
 
         if inertial or self._inertia_dirty:
