@@ -91,6 +91,11 @@ def _side(part: RigidPart, side: float) -> RigidPart:
     return part if side > 0 else part.mirror_y()
 
 
+def _sliding(mu: float) -> list[float]:
+    """A geom's friction: sliding ``mu``, with the floor's and feet's torsional and rolling terms."""
+    return [mu, 0.005, 0.0001]
+
+
 def _collision_geom(body, **kwargs):
     return body.add_geom(contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY, condim=3, **kwargs)
 
@@ -127,7 +132,7 @@ def build_spec(params: RobotParams = DEFAULT_PARAMS, options: ModelOptions = Mod
     world.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="grid",
         contype=_FLOOR_CONTYPE, conaffinity=_FLOOR_CONAFFINITY, condim=3,
-        friction=[params.ground_friction, 0.005, 0.0001],
+        friction=_sliding(params.ground_friction),
     )
 
     trunk = world.add_body(name="trunk", pos=[0, 0, 0.3])
@@ -201,7 +206,7 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
         parts.append(RigidPart(stick.mass, centre, tuple(map(tuple, _box_inertia(stick.mass, size)))))
         # a stick of its own friction outranks the floor (MuJoCo takes a pair's friction from the
         # geom of higher priority, else the larger of the two)
-        own = {} if stick.friction is None else {"friction": [stick.friction, 0.005, 0.0001], "priority": 1}
+        own = {} if stick.friction is None else {"friction": _sliding(stick.friction), "priority": 1}
         _collision_geom(shank, name=f"{leg}_stick", type=mujoco.mjtGeom.mjGEOM_BOX,
                         size=[s / 2 for s in size], pos=list(centre), rgba=[0.95, 0.75, 0.1, 1], **own)
         shank.add_site(name=f"{leg}_stick_tip", size=[0.005] * 3,
@@ -210,7 +215,7 @@ def _add_leg(trunk, leg: str, abad_pos, params: RobotParams) -> None:
     _collision_geom(shank, name=f"{leg}_shank", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[SHANK_RADIUS, 0, 0],
                     fromto=[0, foot_pos[1], 0, 0, foot_pos[1], -c + r], rgba=leg_rgba)
     _collision_geom(shank, name=f"{leg}_foot", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
-                    pos=list(foot_pos), rgba=[0.1, 0.1, 0.1, 1], friction=[params.ground_friction, 0.005, 0.0001])
+                    pos=list(foot_pos), rgba=[0.1, 0.1, 0.1, 1], friction=_sliding(params.ground_friction))
     shank.add_site(name=f"{leg}_foot", pos=list(foot_pos), size=[0.005] * 3)
 
     parents = {"abad": abad, "hip": thigh, "knee": shank}

@@ -401,10 +401,9 @@ class TransitionPlan:
                    f"four feet on the floor, |roll|, |pitch| < {level:g}", four_feet_level),
         ]
 
-    def _standing_check(self, support=None, where: str = "on toes and sticks"):
-        """The bipedal stance's exit check: ``support`` (default :func:`on_toes_and_sticks`) and the pitch in tolerance."""
+    def _standing_check(self, support=on_toes_and_sticks, where: str = "on toes and sticks"):
+        """The bipedal stance's exit check: ``support`` and the pitch in tolerance."""
         tol, target = self.config.pitch_tolerance, self.stance_pitch
-        support = support or on_toes_and_sticks
 
         def check(state, _support) -> bool:
             return support(state) and abs(nose_up(state) - target) < tol

@@ -36,7 +36,8 @@ _FAST_TIMES = ("fold_ramp_s", "fold_hold_s", "kneel_ramp_s", "kneel_hold_s", "ha
 FAST_TRANSITION = searched_transition(TransitionConfig(
     **{name: round(0.3 * getattr(_PAPER, name), 6) for name in _FAST_TIMES},
     knee_rate=round(_PAPER.knee_rate / 0.3, 9), k_rate=round(_PAPER.k_rate / 0.3, 9),
-    exit_wait_s=1.0, squat_sticks=1, walk_stop_s=0.5, stop_s=0.3, toe_press=-0.03, stop_on_toes_or_sticks=True), *(Path(__file__).with_name(f"transition_fast{part}.json") for part in ("", "_down")))
+    exit_wait_s=1.0, squat_sticks=1, walk_stop_s=0.5, stop_s=0.3, toe_press=-0.03, stop_on_toes_or_sticks=True),
+    *(Path(__file__).with_name(f"transition_fast{part}.json") for part in ("", "_down")))
 
 ROBOT = RobotDefinition(PARAMS, locomotion=LocomotionConfig(gait_settings={"fast_trot": FAST_TROT}),
                         transition=_PAPER, controller=BaseControllerConfig(), fast_transition=FAST_TRANSITION)
